@@ -1,0 +1,29 @@
+# biped_mj: `make run` is the main job, `make test` the test suite. Both bootstrap .venv.
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: run test lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(VENV)/bin/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/biped-mj all
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/python -m pip install --quiet ruff
+	$(VENV)/bin/ruff check biped_mj controllers tests
+
+bench: $(STAMP)
+	$(VENV)/bin/biped-mj bench
+
+clean:
+	rm -rf $(VENV) .pytest_cache
