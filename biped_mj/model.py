@@ -103,81 +103,184 @@ def _geometry(robot: str, params: Params) -> tuple[dict[str, _Point], list[_Poin
     return points, [com1, com2, com3, com4, com5, com6, com7, com8, com9]
 
 
+_BLOCK = 2048  # samples per pass: keeps the work arrays in cache and each matrix product small
+
+
+def _blocks(n: int) -> list[slice]:
+    """Consecutive slices of at most ``_BLOCK`` samples covering range(n)."""
+    return [slice(i, min(i + _BLOCK, n)) for i in range(0, n, _BLOCK)] or [slice(0, 0)]
+
+
 class _TermSet:
-    """A flat array of terms owned by a list of points, evaluated in one vectorised pass."""
+    """A list of P points, each base + sum_k C_pk(q) u(q_k), evaluated in one vectorised pass.
+
+    The coefficients are affine in the slides, C_pk(q) = C0_pk + sum_s C1_spk q_s, so every
+    point is a fixed linear combination of A unit vectors u(q_k) (the angle columns used) and
+    Z products z = q_s u(q_k) (the slide-angle pairs with C1_spk != 0; Robot I has none):
+
+        p = base + C0 @ u + C1 @ z          C0 (P, A), C1 (P, Z) constant
+
+    Internally samples run along the last axis with the x components of all N samples before
+    the y components, so u is one (A, 2N) array, derivatives of u and z are elementwise, and
+    positions, velocities, accelerations and the Jacobian-transpose projection are each one
+    (P, A + Z) x (A + Z, 2N) matrix product.
+    """
 
     def __init__(self, points: list[_Point]) -> None:
-        terms = [t for p in points for t in p]
-        self.owner = np.array([i for i, p in enumerate(points) for _ in p], dtype=int)
-        self.angle = np.array([t.angle for t in terms], dtype=int)
-        self.slide = np.array([t.slide for t in terms], dtype=int)
-        self.c0 = np.array([t.c0 for t in terms])
-        self.c1 = np.array([t.c1 for t in terms])
-        n_t, n_p = len(terms), len(points)
-        self.sum = np.zeros((n_p, n_t))  # point <- term incidence
-        self.sum[self.owner, np.arange(n_t)] = 1.0
-        self.onehot_angle = np.zeros((n_t, N_COORD))
-        self.onehot_angle[np.arange(n_t), self.angle] = 1.0
-        self.onehot_slide = np.zeros((n_t, N_COORD))  # carries c1 at the slide column
-        self.onehot_slide[np.arange(n_t), self.slide] = self.c1
+        angles = sorted({t.angle for p in points for t in p})
+        pairs = sorted({(t.slide, t.angle) for p in points for t in p if t.c1 != 0.0})
+        self.angle = np.array(angles, dtype=int)  # columns of the angles used, (A,)
+        self.pair_slide = np.array([s for s, _ in pairs], dtype=int)  # slide column, (Z,)
+        self.pair_angle = np.array([angles.index(k) for _, k in pairs], dtype=int)  # index in A
+        self.n_points = len(points)
+        n_a = len(angles)
+        coef = np.zeros((len(points), n_a + len(pairs)))  # [C0 | C1], m and m per m
+        for i, p in enumerate(points):
+            for t in p:
+                coef[i, angles.index(t.angle)] += t.c0
+                if t.c1 != 0.0:
+                    coef[i, n_a + pairs.index((t.slide, t.angle))] += t.c1
+        self.coef = coef
+        self._coef_t = np.ascontiguousarray(coef.T)
 
-    def _coef(self, q: Array, qd: Array | None, qdd: Array | None):
-        c = self.c0 + self.c1 * q[:, self.slide]
-        cd = None if qd is None else self.c1 * qd[:, self.slide]
-        cdd = None if qdd is None else self.c1 * qdd[:, self.slide]
-        return c, cd, cdd
+    # ------------------------------------------------ sample-last layout, (K, 2N) = [x | y]
+    @staticmethod
+    def _rows(x: Array, cols: NDArray[np.int_]) -> Array:
+        """Columns ``cols`` of x (N, 11) as rows, each twice: (K, 2N)."""
+        r = x[:, cols].T
+        return np.concatenate([r, r], axis=1)
 
+    def _units(self, q: Array) -> tuple[Array, Array]:
+        """u and du/dq of every angle, (A, 2N) each, x half then y half."""
+        th = np.ascontiguousarray(q[:, self.angle].T)
+        sn, cs = np.sin(th), np.cos(th)
+        return np.concatenate([-sn, cs], axis=1), np.concatenate([-cs, -sn], axis=1)
+
+    def _combine(self, u_like: Array, z_like: Array | None) -> Array:
+        """[C0 | C1] @ [u_like; z_like], (P, 2N)."""
+        if z_like is None:
+            return self.coef @ u_like
+        return self.coef @ np.concatenate([u_like, z_like])
+
+    def _kinematics(
+        self, q: Array, qd: Array | None, qdd: Array | None, positions: bool = True
+    ) -> tuple[tuple[Array, Array], Array | None, Array | None, Array | None]:
+        """(u, du), then positions, velocities, accelerations relative to the base, (P, 2N).
+
+        With ``positions`` False the positions and velocities are skipped (None)."""
+        u, du = self._units(q)
+        has_z = len(self.pair_slide) > 0
+        if has_z:
+            s = self._rows(q, self.pair_slide)
+            u_z = u[self.pair_angle]
+        pos = vel = acc = None
+        if positions:
+            pos = self._combine(u, s * u_z if has_z else None)
+        if qd is None:
+            return (u, du), pos, None, None
+        thd = self._rows(qd, self.angle)
+        ud = du * thd  # du/dt
+        if has_z:
+            sd = self._rows(qd, self.pair_slide)
+            ud_z = ud[self.pair_angle]
+        if positions:
+            vel = self._combine(ud, sd * u_z + s * ud_z if has_z else None)
+        if qdd is None:
+            return (u, du), pos, vel, None
+        udd = du * self._rows(qdd, self.angle) - u * thd**2  # d^2u/dt^2
+        z_dd = None
+        if has_z:
+            sdd = self._rows(qdd, self.pair_slide)
+            z_dd = sdd * u_z + 2.0 * sd * ud_z + s * udd[self.pair_angle]
+        acc = self._combine(udd, z_dd)
+        return (u, du), pos, vel, acc
+
+    @staticmethod
+    def _to_points(x: Array, base: Array) -> Array:
+        """(P, 2N) stacked rows plus base (N, 2) -> (N, P, 2)."""
+        p = x.shape[0]
+        out = x.reshape(p, 2, -1).transpose(2, 0, 1) + base[:, None, :]
+        return np.ascontiguousarray(out)
+
+    def _project(self, q: Array, units: tuple[Array, Array], f: Array) -> Array:
+        """sum_p J_p^T f_p as rows (11, N), for point forces f as stacked rows (P, 2N).
+
+        With g = [C0 | C1]^T f: the angle k gets du_k . (g_k + sum over its pairs q_s g_z),
+        the slide s gets sum over its pairs u_k . g_z, the base the sum of the forces."""
+        u, du = units
+        n = f.shape[1] // 2
+        n_a = len(self.angle)
+        g = self._coef_t @ f  # (A + Z, 2N)
+        g_u = g[:n_a]
+        out = np.zeros((N_COORD, n))
+        for j, (s, k) in enumerate(zip(self.pair_slide, self.pair_angle, strict=True)):
+            g_z = g[n_a + j]
+            g_u[k] += np.concatenate([q[:, s], q[:, s]]) * g_z
+            uf = u[k] * g_z
+            out[s] += uf[:n] + uf[n:]
+        t_angle = du * g_u
+        out[self.angle] += t_angle[:, :n] + t_angle[:, n:]
+        fsum = f.sum(axis=0)
+        out[0] += fsum[:n]
+        out[1] += fsum[n:]
+        return out
+
+    # ------------------------------------------------------- public layout, samples first
     def evaluate(
         self, q: Array, qd: Array | None = None, qdd: Array | None = None
     ) -> tuple[Array, Array | None, Array | None]:
         """Positions, velocities, accelerations of the points, each (N, P, 2), paper frame."""
-        th = q[:, self.angle]
-        sn, cs = np.sin(th), np.cos(th)
-        u = np.stack([-sn, cs], axis=-1)  # (N, T, 2)
-        du = np.stack([-cs, -sn], axis=-1)  # du/dq
-        c, cd, cdd = self._coef(q, qd, qdd)
-        base = q[:, None, :2]
-        pos = np.einsum("pt,ntx->npx", self.sum, c[..., None] * u) + base
-        if qd is None:
-            return pos, None, None
-        thd = qd[:, self.angle]
-        v_t = cd[..., None] * u + (c * thd)[..., None] * du
-        vel = np.einsum("pt,ntx->npx", self.sum, v_t) + qd[:, None, :2]
-        if qdd is None:
-            return pos, vel, None
-        thdd = qdd[:, self.angle]
-        a_t = (
-            cdd[..., None] * u
-            + (2.0 * cd * thd)[..., None] * du
-            + (c * thdd)[..., None] * du
-            - (c * thd**2)[..., None] * u
-        )
-        acc = np.einsum("pt,ntx->npx", self.sum, a_t) + qdd[:, None, :2]
+        shape = (len(q), self.n_points, 2)
+        pos = np.empty(shape)
+        vel = None if qd is None else np.empty(shape)
+        acc = None if qdd is None or qd is None else np.empty(shape)
+        for b in _blocks(len(q)):
+            _, p, v, a = self._kinematics(
+                q[b], None if qd is None else qd[b], None if qdd is None else qdd[b]
+            )
+            pos[b] = self._to_points(p, q[b, :2])
+            if vel is not None:
+                vel[b] = self._to_points(v, qd[b, :2])
+            if acc is not None:
+                acc[b] = self._to_points(a, qdd[b, :2])
         return pos, vel, acc
 
     def jacobian(self, q: Array) -> Array:
         """d(point)/dq, shape (N, P, 2, 11)."""
+        n, n_a = len(q), len(self.angle)
         th = q[:, self.angle]
         sn, cs = np.sin(th), np.cos(th)
-        u = np.stack([-sn, cs], axis=-1)
-        du = np.stack([-cs, -sn], axis=-1)
-        c, _, _ = self._coef(q, None, None)
-        jac = np.einsum("pt,ntx,tj->npxj", self.sum, c[..., None] * du, self.onehot_angle)
-        jac += np.einsum("pt,ntx,tj->npxj", self.sum, u, self.onehot_slide)
+        c = np.broadcast_to(self.coef[:, :n_a], (n, self.n_points, n_a)).copy()  # C(q)
+        jac = np.zeros((n, self.n_points, 2, N_COORD))
+        for j, (s, k) in enumerate(zip(self.pair_slide, self.pair_angle, strict=True)):
+            c1 = self.coef[:, n_a + j]  # (P,)
+            c[:, :, k] += q[:, s, None] * c1
+            jac[:, :, 0, s] += -sn[:, k, None] * c1
+            jac[:, :, 1, s] += cs[:, k, None] * c1
+        jac[:, :, 0, self.angle] += c * -cs[:, None, :]
+        jac[:, :, 1, self.angle] += c * -sn[:, None, :]
         jac[:, :, 0, 0] += 1.0
         jac[:, :, 1, 1] += 1.0
         return jac
 
     def project(self, q: Array, force: Array) -> Array:
         """Generalized force of point forces ``force`` (N, P, 2): sum_p J_p^T f_p, (N, 11)."""
-        th = q[:, self.angle]
-        sn, cs = np.sin(th), np.cos(th)
-        f_t = force[:, self.owner, :]  # (N, T, 2)
-        c, _, _ = self._coef(q, None, None)
-        u_f = -sn * f_t[..., 0] + cs * f_t[..., 1]
-        du_f = -cs * f_t[..., 0] - sn * f_t[..., 1]
-        out = (c * du_f) @ self.onehot_angle + u_f @ self.onehot_slide
-        out[:, :2] += force.sum(axis=1)
+        f = np.concatenate([force[..., 0].T, force[..., 1].T], axis=1)  # (P, 2N)
+        return np.ascontiguousarray(self._project(q, self._units(q), f).T)
+
+    def weighted_acceleration_forces(
+        self, q: Array, qd: Array, qdd: Array, weights: Array, g: float
+    ) -> Array:
+        """sum_p J_p^T w_p (a_p + g y), (N, 11): ``project`` of ``evaluate``'s accelerations
+        plus gravity, weighted per point, in one pass that shares the trigonometry."""
+        out = np.empty((len(q), N_COORD))
+        for b in _blocks(len(q)):
+            units, _, _, acc = self._kinematics(q[b], qd[b], qdd[b], positions=False)
+            n = acc.shape[1] // 2
+            acc[:, :n] += qdd[b, 0]
+            acc[:, n:] += qdd[b, 1] + g
+            acc *= weights[:, None]
+            out[b] = self._project(q[b], units, acc).T
         return out
 
 
@@ -309,11 +412,8 @@ class Biped:
         q = _as2d(q, "q")
         qd = self._stance_rates(_as2d(qd, "qd"), phase)
         qdd = self._stance_rates(_as2d(qdd, "qdd"), phase)
-        _, _, acc = self._coms.evaluate(q, qd, qdd)
-        if gravity:
-            acc = acc.copy()
-            acc[..., 1] += self.params.g
-        out = self._coms.project(q, self.masses[:, None] * acc)
+        g = self.params.g if gravity else 0.0
+        out = self._coms.weighted_acceleration_forces(q, qd, qdd, self.masses, g)
         out += (qdd[:, self.link_angle_col] * self.inertias) @ self._rot
         return out
 
