@@ -1,13 +1,15 @@
-"""``biped-mj bench``: throughput of the analytic model against MuJoCo, as ratios in one run.
+"""``biped-mj bench``: throughput of the project's code against MuJoCo, as ratios in one run.
 
-Each benchmark is a function ``(quick) -> list[Row]`` listed in ``BENCHMARKS``; ``run_benchmarks``
-runs them in order and prints one table. Both sides of a ratio run in the same process on the
-same samples, one right after the other, each timed as the best of a few repeats (the best is
-the least disturbed by whatever else the machine is doing), so the ratio is meaningful on any
-machine even where the absolute numbers are not.
+Each benchmark is a function ``(quick: bool) -> list[BenchRow]`` listed in ``BENCHMARKS``;
+``run_benchmarks`` runs them in order and prints one table. Timings are wall-clock on this
+machine in this process, so only the ratio within a row means anything across machines.
 
-Benchmarks are not tests: nothing here asserts a time. Each benchmark also reports how far its
-two results are apart, so a fast wrong answer would show.
+Inverse dynamics: the analytic model (``model.Biped.generalized_forces``, vectorised over N
+samples in one call) against a Python loop of ``mj_inverse`` on the same N states (set qpos,
+qvel, qacc; call ``mj_inverse``; copy ``qfrc_inverse`` out), constraints disabled so both
+compute the same rigid-body dynamics. Flight uses the free MJCF robot, stance the toe-pinned
+variant (``pinned``). The coordinate maps (``bridge``, ``pinned.PinnedMap``) run before the
+timing, and each row checks that both answers agree (largest relative error).
 """
 
 from __future__ import annotations
@@ -30,23 +32,24 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class Row:
-    """One benchmark result: ``ours`` against ``reference`` on ``samples`` samples."""
+class BenchRow:
+    """One measured comparison: ``ours`` and ``mujoco`` in ``unit`` (higher is faster)."""
 
     name: str
-    samples: int
-    ours_s: float  # s, best wall time of the analytic (vectorised) side
-    reference_s: float  # s, best wall time of the MuJoCo side
-    max_rel_diff: float  # largest per-sample difference relative to that sample's scale
+    ours: float
+    mujoco: float
+    unit: str
+    note: str = ""
+    max_rel_diff: float = float("nan")  # largest relative difference of the two answers
 
     @property
     def ratio(self) -> float:
-        """Speed-up per sample: reference time / our time (> 1 means ours is faster)."""
-        return self.reference_s / self.ours_s
+        """How many times faster ours is than MuJoCo's (per sample or per step)."""
+        return self.ours / self.mujoco
 
 
-def best_time(fn: Callable[[], object], repeats: int) -> float:
-    """s, the least wall time of ``repeats`` calls of ``fn`` (after one untimed warm-up call)."""
+def _best_time(fn: Callable[[], object], repeats: int) -> float:
+    """s, the fastest of ``repeats`` calls of ``fn`` (after one warm-up call)."""
     fn()
     best = np.inf
     for _ in range(repeats):
@@ -56,124 +59,112 @@ def best_time(fn: Callable[[], object], repeats: int) -> float:
     return float(best)
 
 
-def random_states(robot: str, n: int, seed: int, phase: str) -> tuple[Array, Array, Array]:
-    """Seeded random q, qd, qdd (each (n, 11)): angles within +-1.2 rad, rates of a few rad/s,
-    Robot II's slides over their travel; stance zeroes the base rates."""
+def random_states(
+    robot: str, n: int, seed: int, phase: str
+) -> tuple[Array, Array, Array]:
+    """Seeded q, qd, qdd (each (n, 11)): angles within +-1.2 rad, slides over their travel,
+    rates N(0, 3 rad/s), accelerations N(0, 30 rad/s^2); stance zeroes the base rates."""
     rng = np.random.default_rng(seed)
     q = rng.uniform(-1.2, 1.2, (n, N_COORD))
-    qd = rng.normal(0.0, 3.0, (n, N_COORD))  # rad/s (m/s for the base)
-    qdd = rng.normal(0.0, 30.0, (n, N_COORD))  # rad/s^2
+    qd = rng.normal(0.0, 3.0, (n, N_COORD))
+    qdd = rng.normal(0.0, 30.0, (n, N_COORD))
     if robot == "II":
         lo, hi = PARAMS.ranges.knee_slide
         for c in (col(3), col(5)):
-            q[:, c] = rng.uniform(lo, hi, n)  # m
-            qd[:, c] = rng.normal(0.0, 1.0, n)  # m/s
-            qdd[:, c] = rng.normal(0.0, 10.0, n)  # m/s^2
+            q[:, c] = rng.uniform(lo, hi, n)
+            qd[:, c] = rng.normal(0.0, 1.0, n)
     if phase == "stance":
         qd[:, :2] = 0.0
         qdd[:, :2] = 0.0
     return q, qd, qdd
 
 
-def _mj_inverse_loop(
-    model: mujoco.MjModel, qpos: Array, qvel: Array, qacc: Array
+def mj_inverse_loop(
+    m: mujoco.MjModel, qpos: Array, qvel: Array, qacc: Array
 ) -> Array:
-    """qfrc_inverse (N, nv) of every sample: set qpos, qvel, qacc, call ``mj_inverse``."""
-    data = mujoco.MjData(model)
-    out = np.empty((len(qpos), model.nv))
+    """qfrc_inverse (N, nv) of each state, one ``mj_inverse`` call per sample."""
+    d = mujoco.MjData(m)
+    out = np.empty((len(qpos), m.nv))
     for i in range(len(qpos)):
-        data.qpos[:] = qpos[i]
-        data.qvel[:] = qvel[i]
-        data.qacc[:] = qacc[i]
-        mujoco.mj_inverse(model, data)
-        out[i] = data.qfrc_inverse
+        d.qpos[:] = qpos[i]
+        d.qvel[:] = qvel[i]
+        d.qacc[:] = qacc[i]
+        mujoco.mj_inverse(m, d)
+        out[i] = d.qfrc_inverse
     return out
 
 
-def _rel_diff(a: Array, b: Array) -> float:
-    scale = np.abs(b).max(axis=1)
-    return float((np.abs(a - b).max(axis=1) / scale).max())
-
-
-def bench_inverse_dynamics(robot: str, phase: str, n: int, repeats: int) -> Row:
-    """Analytic ``generalized_forces`` on n samples at once against a loop of ``mj_inverse``.
-
-    Flight uses the free MJCF robot through the bridge (left leg in support), stance the
-    toe-pinned variant; constraints are disabled so MuJoCo computes the same smooth dynamics.
-    Only the dynamics are timed: the coordinate maps are applied outside the timed calls.
-    """
+def bench_inverse_dynamics_case(robot: str, phase: str, n: int, repeats: int) -> BenchRow:
+    """Analytic vs ``mj_inverse`` on ``n`` random states of ``robot`` in ``phase``."""
     biped = Biped(robot)
-    q, qd, qdd = random_states(robot, n, seed=1000 + n, phase=phase)
+    q, qd, qdd = random_states(robot, n, seed=0, phase=phase)
     if phase == "flight":
-        model = mujoco.MjModel.from_xml_string(robot_xml(robot))
+        m = mujoco.MjModel.from_xml_string(robot_xml(robot))
         bridge = Bridge(biped)
         qpos, qvel, qacc = bridge.to_mujoco(q, qd, qdd, support=0)
 
         def to_paper(qfrc: Array) -> Array:
-            return bridge.force_to_paper(qfrc, q, support=0)
+            return bridge.force_to_paper(qfrc, q, 0)
+
+        cols = slice(0, N_COORD)
     else:
-        model = pinned_model(robot)
-        pin = PinnedMap(robot)
-        qpos, qvel, qacc = pin.to_mujoco(q, qd, qdd)
+        m = pinned_model(robot)
+        pmap = PinnedMap(robot)
+        qpos, qvel, qacc = pmap.to_mujoco(q, qd, qdd)
+        to_paper = pmap.force_to_paper
+        cols = slice(2, N_COORD)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
 
-        def to_paper(qfrc: Array) -> Array:
-            return pin.force_to_paper(qfrc)
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    analytic = biped.generalized_forces(q, qd, qdd, phase)
+    reference = to_paper(mj_inverse_loop(m, qpos, qvel, qacc))
+    err = np.abs(analytic[:, cols] - reference).max(axis=1)
+    rel = float((err / np.abs(reference).max(axis=1)).max())
 
-    ours = biped.generalized_forces(q, qd, qdd, phase)
-    theirs = to_paper(_mj_inverse_loop(model, qpos, qvel, qacc))
-    cols = slice(0, N_COORD) if phase == "flight" else slice(col(1), N_COORD)
-    diff = _rel_diff(ours[:, cols], theirs)
-    t_ours = best_time(lambda: biped.generalized_forces(q, qd, qdd, phase), repeats)
-    t_ref = best_time(lambda: _mj_inverse_loop(model, qpos, qvel, qacc), repeats)
-    return Row(f"inverse dynamics, robot {robot}, {phase}", n, t_ours, t_ref, diff)
+    t_ours = _best_time(lambda: biped.generalized_forces(q, qd, qdd, phase), repeats)
+    t_mj = _best_time(lambda: mj_inverse_loop(m, qpos, qvel, qacc), max(1, repeats // 3))
+    return BenchRow(
+        name=f"inverse dynamics, robot {robot}, {phase}",
+        ours=n / t_ours, mujoco=n / t_mj, unit="samples/s",
+        note=f"N={n}, max rel. difference {rel:.1e}", max_rel_diff=rel,
+    )
 
 
-def inverse_dynamics_benchmarks(quick: bool) -> list[Row]:
-    """``bench_inverse_dynamics`` for both robots and both phases."""
-    n, repeats = (2_000, 3) if quick else (10_000, 5)
+def bench_inverse_dynamics(quick: bool) -> list[BenchRow]:
+    """Analytic inverse dynamics against ``mj_inverse``, both robots and phases."""
+    n, repeats = (2_000, 3) if quick else (10_000, 7)
     return [
-        bench_inverse_dynamics(robot, phase, n, repeats)
+        bench_inverse_dynamics_case(robot, phase, n, repeats)
         for robot in ROBOTS
-        for phase in ("flight", "stance")
+        for phase in ("stance", "flight")
     ]
 
 
-# The benchmarks ``run_benchmarks`` runs, in order. A new benchmark (for example closed-loop
-# stepping: controller + mj_step per sample against a reference loop) is one more function
-# ``(quick: bool) -> list[Row]`` appended here.
-BENCHMARKS: list[Callable[[bool], list[Row]]] = [
-    inverse_dynamics_benchmarks,
+# Every benchmark: (quick) -> rows. Add new ones (e.g. closed-loop stepping against a bare
+# mj_step loop) as functions above and list them here; run_benchmarks prints them all.
+BENCHMARKS: list[Callable[[bool], list[BenchRow]]] = [
+    bench_inverse_dynamics,
 ]
 
 
-def format_rows(rows: list[Row]) -> str:
-    """The results as a fixed-width table, one line per row."""
-    head = (
-        f"{'benchmark':<36} {'samples':>8} {'ours /s':>12} {'MuJoCo /s':>12} "
-        f"{'ratio':>7} {'max rel diff':>13}"
-    )
-    lines = [head, "-" * len(head)]
-    for r in rows:
-        lines.append(
-            f"{r.name:<36} {r.samples:>8d} {r.samples / r.ours_s:>12.4g} "
-            f"{r.samples / r.reference_s:>12.4g} {r.ratio:>6.1f}x {r.max_rel_diff:>13.2e}"
-        )
-    return "\n".join(lines)
+def format_rows(rows: list[BenchRow]) -> str:
+    """The rows as an aligned text table."""
+    header = ("benchmark", "ours", "MuJoCo", "unit", "ratio", "note")
+    lines = [
+        (r.name, f"{r.ours:,.0f}", f"{r.mujoco:,.0f}", r.unit, f"{r.ratio:.1f}x", r.note)
+        for r in rows
+    ]
+    width = [max(len(x[k]) for x in (header, *lines)) for k in range(len(header))]
+    out = []
+    for x in (header, tuple("-" * w for w in width), *lines):
+        out.append("  ".join(c.ljust(w) for c, w in zip(x, width, strict=True)).rstrip())
+    return "\n".join(out)
 
 
-def run_benchmarks(quick: bool = False) -> list[Row]:
-    """Run every benchmark in ``BENCHMARKS``, print the table and return the rows.
-
-    Throughputs are samples per second; ratio is per-sample speed-up of ours over MuJoCo.
-    """
-    rows: list[Row] = []
+def run_benchmarks(quick: bool = False) -> list[BenchRow]:
+    """Run every benchmark in ``BENCHMARKS``, print the table, and return the rows."""
+    rows: list[BenchRow] = []
     for bench in BENCHMARKS:
-        rows.extend(bench(quick))
+        rows += bench(quick)
     print(format_rows(rows))
-    print(
-        "ours: the analytic model (biped_mj.model), vectorised over all samples at once; "
-        "MuJoCo: a Python loop of mj_inverse (set qpos, qvel, qacc; constraints disabled). "
-        "Best of several repeats, same process."
-    )
+    print("ratio = ours / MuJoCo per sample, measured in this run (higher: ours is faster)")
     return rows

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from conftest import free_model, pinned, random_states, rel_err
 
+from biped_mj.bench import bench_inverse_dynamics_case, format_rows
 from biped_mj.bridge import MJ_JOINT_NAMES, Bridge
 from biped_mj.info import LINK_BODIES, link_body_ids
 from biped_mj.mjcf import mjcf_path, robot_xml
@@ -262,3 +263,12 @@ def test_pinned_forward_dynamics_matches_analytic(biped: Biped) -> None:
     tau[:, 2:] = biped.link_torques(t_joint)
     qdd = biped.forward_dynamics(q, qd, tau, "stance")
     assert rel_err(pmap.from_mujoco(qacc)[0][:, 2:], qdd[:, 2:]) <= 1e-10
+
+
+@pytest.mark.parametrize("phase", ["stance", "flight"])
+def test_benchmark_compares_equal_answers(robot: str, phase: str) -> None:
+    """The benchmark's two timed computations agree (its timings are not asserted)."""
+    row = bench_inverse_dynamics_case(robot, phase, n=50, repeats=1)
+    assert row.max_rel_diff <= ID_TOL
+    assert row.ours > 0 and row.mujoco > 0
+    assert row.name in format_rows([row])
