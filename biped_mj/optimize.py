@@ -1,0 +1,306 @@
+"""Physically possible running gaits: shooting on the shape knots of ``stride.StrideShooter``.
+
+The toe moment (stance) and the force and moment from nowhere (flight) are zero by
+construction: the passive coordinates are integrated from physics. The optimiser
+(``scipy.optimize.least_squares``, trust-region reflective, with a Jacobian from batched forward
+differences) makes the stride possible and human-like. Residuals, each scaled to a unit:
+
+equalities (must reach ~0)
+    swing toe lands at x = v T, y = 0 (1 mm), with zero velocity (1 cm/s); the toe rotation at
+    touchdown, relabelled, equals the initial one (periodic with the legs swapped: 1 mrad,
+    1 mrad/s... in units of 0.01 rad/s); the ground force is zero at touchdown and lift-off
+    (1 % of body weight), so every coordinate is C2 across the phase changes and no impact
+    occurs.
+inequalities (hinge penalties, zero when met, on the whole integration grid)
+    F_n >= 0 and |F_t| <= 0.6 F_n (a margin inside a 0.7 cone); swing toe >= 3 cm above the
+    ground in mid-swing and never below it; knees, ankles and hips, torso lean within
+    ``BOUNDS``; stance ankle >= 3 cm above ground; Robot II slides within their travel.
+cost (small weights)
+    distance of the knots from the starting gait's (rad, per 0.1 rad) and the joint torques
+    (per 150 N m, or 1500 N for a slide), the effort term.
+
+The result is exported as a gait file in ``biped_mj.gait``'s format, with a breakpoint at every
+integration step, so the common spline + inverse-kinematics pipeline reproduces it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+from tqdm import tqdm
+
+from biped_mj.gait import GaitSpec
+from biped_mj.model import col
+from biped_mj.params import PARAMS, check_robot
+from biped_mj.stride import N_LEG_JOINTS, StrideResult, StrideShooter
+
+Array = NDArray[np.float64]
+
+GAIT_DIR = Path(__file__).resolve().parent / "gaits"
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Human-like bounds of a consistent gait (rad, m). Documented in the README."""
+
+    mu: float = 0.6  # friction used by the optimiser (the check uses 0.7 / 0.8)
+    clearance: float = 0.03  # m, swing toe height in mid-swing
+    ankle_height: float = 0.03  # m, stance ankle above ground
+    knee_flexion: tuple[float, float] = (0.05, 2.3)  # rad, Robot I
+    slide: tuple[float, float] = (0.01, 0.30)  # m, Robot II (travel 0..0.35 in the MJCF)
+    ankle: tuple[float, float] = (-2.0, 1.0)  # rad, ankle joint (q_shank - q_foot)
+    hip: tuple[float, float] = (-1.0, 1.9)  # rad, hip joint (q7 - q_thigh)
+    torso: tuple[float, float] = (-0.35, 0.10)  # rad, q7 (negative leans forward)
+    ankle_below_hip: float = 0.3  # m, swing ankle at least this far below the hip
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Scales of the residuals (one unit of residual per ...)."""
+
+    pos: float = 1e-3  # m
+    vel: float = 1e-2  # m/s
+    ang: float = 1e-3  # rad
+    rate: float = 1e-2  # rad/s
+    force: float = 1e-2  # body weights
+    ineq: float = 1e-3  # m, rad or body weight of violation
+    dev: float = 0.1  # rad (or 0.1 m for slides) of knot deviation, times 1/sqrt(n)
+    torque: float = 150.0  # N m per unit effort residual
+    force_knee: float = 1500.0  # N per unit effort residual (Robot II knees)
+    effort: float = 0.3  # overall factor on the effort residuals
+
+
+@dataclass
+class GaitProblem:
+    """The residual function of a consistent gait of ``robot``."""
+
+    robot: str
+    x_ref: Array  # starting knots (for the deviation cost)
+    n_knots: int = 8
+    dt: float = 0.002
+    bounds: Bounds = field(default_factory=Bounds)
+    weights: Weights = field(default_factory=Weights)
+
+    def __post_init__(self) -> None:
+        check_robot(self.robot)
+        self.shooter = StrideShooter(self.robot, self.n_knots, self.dt)
+        self.model = self.shooter.model
+        self.bw = self.model.total_mass * PARAMS.g  # N, body weight
+        self.length = self.shooter.speed * self.shooter.stride  # m, stride length
+        t = self.shooter.t
+        self.stance = self.shooter.phase == 0
+        self.mid_swing = (t > 0.2 * t[-1]) & (t < 0.75 * t[-1])
+        self.effort_idx = np.arange(0, len(t), 4)
+        scale = np.full(8, self.weights.torque)
+        if self.robot == "II":
+            scale[[1, 4]] = self.weights.force_knee
+        self.effort_scale = scale
+
+    # ------------------------------------------------------------------ residuals
+    def residuals(self, x: Array) -> Array:
+        """Residual vectors of a batch ``x`` (B, n_param) -> (B, n_res)."""
+        x = np.atleast_2d(x)
+        r = self.shooter.integrate(x)
+        return self.residuals_of(x, r)
+
+    def residuals_of(self, x: Array, r: StrideResult) -> Array:
+        m, w, bd = self.model, self.weights, self.bounds
+        bsz, n_t, _ = r.q.shape
+        q = r.q.reshape(-1, 11)
+        qd = r.qd.reshape(-1, 11)
+        qdd = r.qdd.reshape(-1, 11)
+        gf = m.generalized_forces(q, qd, qdd, "flight").reshape(bsz, n_t, 11)
+        qT, qdT = r.q[:, -1], r.qd[:, -1]
+        toe_p, toe_v, _ = m.point("toe_w", qT, qdT)
+        eq = [
+            (toe_p[:, 0] - self.length) / w.pos,
+            toe_p[:, 1] / w.pos,
+            toe_v[:, 0] / w.vel,
+            toe_v[:, 1] / w.vel,
+            (qT[:, col(6)] + x[:, -2]) / w.ang,  # q6(T) = q1(0) = -theta_toe(0)
+            (qdT[:, col(6)] + x[:, -1]) / w.rate,
+            gf[:, 0, 0] / self.bw / w.force,
+            gf[:, 0, 1] / self.bw / w.force,
+            gf[:, self.shooter.n_s, 0] / self.bw / w.force,
+            gf[:, self.shooter.n_s, 1] / self.bw / w.force,
+        ]
+        st = self.stance
+        fn, ft = gf[:, st, 1] / self.bw, gf[:, st, 0] / self.bw
+        relu = lambda z: np.maximum(z, 0.0)  # noqa: E731
+        pts = m.points(q)
+        toe_w = pts["toe_w"][:, 1].reshape(bsz, n_t)
+        toe_s = pts["toe_s"][:, 1].reshape(bsz, n_t)
+        ankle_s = pts["ankle_s"][:, 1].reshape(bsz, n_t)
+        ankle_w = pts["ankle_w"][:, 1].reshape(bsz, n_t)
+        joints = m.joint_angles(q).reshape(bsz, n_t, 8)
+        ineq = [
+            relu(-fn),
+            relu(np.abs(ft) - bd.mu * fn),
+            relu(bd.clearance - toe_w[:, self.mid_swing]),
+            relu(-toe_w[:, :-1]),
+            relu(-toe_s[:, ~st]),
+            relu(bd.ankle_height - ankle_s[:, st]),
+            relu(bd.ankle_height - ankle_w),
+            relu(bd.ankle_below_hip - (pts["hip"][:, 1].reshape(bsz, n_t) - ankle_w)),
+            relu(bd.torso[0] - r.q[..., col(7)]),
+            relu(r.q[..., col(7)] - bd.torso[1]),
+        ]
+        for j, (lo, hi) in ((0, bd.ankle), (5, bd.ankle), (2, bd.hip), (3, bd.hip)):
+            ineq += [relu(lo - joints[..., j]), relu(joints[..., j] - hi)]
+        knee_lo, knee_hi = bd.knee_flexion if self.robot == "I" else bd.slide
+        for j in (1, 4):
+            ineq += [relu(knee_lo - joints[..., j]), relu(joints[..., j] - knee_hi)]
+        n_k = self.n_knots * N_LEG_JOINTS
+        dev = (x[:, :n_k] - self.x_ref[:n_k]) / w.dev / np.sqrt(n_k)
+        tj, _ = m.joint_torques(gf[:, self.effort_idx, 2:].reshape(-1, 9))
+        eff = np.sqrt(w.effort / len(self.effort_idx)) * (tj / self.effort_scale)
+        return np.concatenate(
+            [np.column_stack(eq)]
+            + [z.reshape(bsz, -1) / w.ineq for z in ineq]
+            + [dev, eff.reshape(bsz, -1)],
+            axis=1,
+        )
+
+    def fun_and_jac(self, x: Array, step: float = 1e-6) -> tuple[Array, Array]:
+        """Residuals (n_res,) and their forward-difference Jacobian (n_res, n_param), batched."""
+        n = len(x)
+        xs = np.vstack([x, x + step * np.eye(n)])
+        res = self.residuals(xs)
+        return res[0], (res[1:] - res[0]).T / step
+
+
+def knots_from_trajectory(shooter: StrideShooter, sample_fn) -> Array:
+    """Starting parameter vector from a gait: joint values at the knot times and the toe
+    rotation at touchdown. ``sample_fn(t) -> (q, qd)`` gives paper coordinates (N, 11)."""
+    tk = np.arange(shooter.n_knots) * shooter.stride / shooter.n_knots
+    q, qd = sample_fn(np.r_[tk, 0.0])
+    joints = shooter.model.joint_angles(q[:-1])[:, :N_LEG_JOINTS]
+    toe = -q[-1, col(1)]
+    toe_d = -qd[-1, col(1)]
+    return np.r_[joints.ravel(), toe, toe_d]
+
+
+@dataclass
+class OptimizeResult:
+    robot: str
+    x: Array
+    x0: Array
+    cost: float
+    seconds: float
+    iterations: int
+    problem: GaitProblem
+
+    def report(self) -> dict[str, float]:
+        """Headline numbers of the optimised stride."""
+        pb = self.problem
+        r = pb.shooter.integrate(self.x)
+        res = pb.residuals_of(np.atleast_2d(self.x), r)[0]
+        n_k = pb.n_knots * N_LEG_JOINTS
+        return {
+            "equality_residual_max": float(np.abs(res[:N_EQ]).max()),
+            "inequality_violation_max": float(np.abs(res[N_EQ : len(res) - n_k]).max()),
+            "knot_change_rms_rad": float(np.sqrt(np.mean((self.x - self.x0)[:n_k] ** 2))),
+            "cost": self.cost,
+            "seconds": self.seconds,
+            "iterations": self.iterations,
+        }
+
+
+def optimize_gait(
+    robot: str, x0: Array, max_iter: int = 200, progress: bool = True, **problem_kw
+) -> OptimizeResult:
+    """Optimise the consistent gait of ``robot`` from knots ``x0``; deterministic."""
+    pb = GaitProblem(robot, x_ref=np.asarray(x0, dtype=float).copy(), **problem_kw)
+    cache: dict[bytes, tuple[Array, Array]] = {}
+
+    def evaluate(x: Array) -> tuple[Array, Array]:
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = pb.fun_and_jac(x)
+        return cache[key]
+
+    bar = tqdm(total=max_iter, desc=f"gait robot {robot}", disable=not progress, leave=False)
+
+    def fun(x: Array) -> Array:
+        bar.update(1)
+        return evaluate(x)[0]
+
+    def jac(x: Array) -> Array:
+        return evaluate(x)[1]
+
+    t0 = time.perf_counter()
+    sol = least_squares(
+        fun, np.asarray(x0, dtype=float), jac=jac, method="trf", max_nfev=max_iter,
+        x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
+    )
+    bar.close()
+    x = refine_equalities(pb, sol.x)
+    cost = 0.5 * float(np.sum(pb.residuals(x)[0] ** 2))
+    return OptimizeResult(robot, x, pb.x_ref, cost, time.perf_counter() - t0, int(sol.nfev), pb)
+
+
+N_EQ = 10  # number of equality residuals at the head of the residual vector
+
+
+def refine_equalities(pb: GaitProblem, x: Array, iters: int = 10, tol: float = 1e-6) -> Array:
+    """Gauss-Newton on the equality residuals alone (minimum-norm steps), so periodicity and
+    the landing hold to ``tol`` residual units (1e-9 m, 1e-8 m/s) whatever the penalties."""
+    x = np.asarray(x, dtype=float).copy()
+    for _ in range(iters):
+        r, jac = pb.fun_and_jac(x)
+        if np.abs(r[:N_EQ]).max() < tol:
+            break
+        x -= np.linalg.lstsq(jac[:N_EQ], r[:N_EQ], rcond=None)[0]
+    return x
+
+
+def to_gait_spec(res: OptimizeResult, name: str = "consistent") -> GaitSpec:
+    """The optimised stride as a gait file: a breakpoint at every integration step of both
+    strides of the cycle (the second is the first with the legs swapped, one stride ahead)."""
+    pb = res.problem
+    sh, m = pb.shooter, pb.model
+    r = sh.integrate(res.x)
+    q = r.q[0, :-1]  # the last grid point is the next stride's first
+    t = sh.t[:-1]
+    pts = m.points(q)
+    shift = np.array([pb.length, 0.0])
+    legs = {
+        "hip": (pts["hip"], pts["hip"] + shift),
+        "ankle_1": (pts["ankle_s"], pts["ankle_w"] + shift),
+        "ankle_6": (pts["ankle_w"], pts["ankle_s"] + shift),
+    }
+    angles = {
+        "foot_1": (q[:, col(1)], q[:, col(6)]),
+        "foot_6": (q[:, col(6)], q[:, col(1)]),
+        "torso": (q[:, col(7)], q[:, col(7)]),
+    }
+    tt = np.r_[t, t + sh.stride]
+    channels: dict[str, dict[str, Array]] = {}
+    for c, (a, b) in legs.items():
+        xy = np.vstack([a, b])
+        channels[c] = {"t_s": tt, "x_m": xy[:, 0], "y_m": xy[:, 1]}
+    for c, (a, b) in angles.items():
+        channels[c] = {"t_s": tt, "q_rad": np.r_[a, b]}
+    rep = res.report()
+    return GaitSpec(
+        name=name,
+        speed_mps=sh.speed,
+        stance_s=sh.stance,
+        flight_s=sh.flight,
+        channels=channels,
+        robot=res.robot,
+        description=(
+            f"Physically consistent running gait of Robot {res.robot}, generated by "
+            f"`biped-mj gait optimize --robot {res.robot}`: zero toe moment in stance, "
+            f"ballistic flight, periodic with the legs swapped; breakpoints every "
+            f"{1e3 * sh.h_s:.2f} ms. Knot change from the start: "
+            f"{rep['knot_change_rms_rad']:.3f} rad RMS."
+        ),
+        sources=["biped_mj.optimize (shooting on the shape knots of biped_mj.stride)"],
+    )

@@ -1,0 +1,61 @@
+"""Accelerations and torques of the underactuated biped for a commanded joint acceleration.
+
+With the 8 joint accelerations theta_dd commanded, the remaining coordinates follow from the
+rows of the equations of motion that no actuator drives: in stance the toe rotation
+theta_toe = -q1 (a point contact transmits no moment), in flight the base (x_b, y_b) and
+theta_toe (no external force or moment). Write q[2:] = C [theta_toe, theta]; with E the passive
+directions in q-space, E^T (M (E z_p + qdd_act) + h) = 0 gives z_p, and the joint torques are the
+actuated rows. This is the exact computed torque of a point-footed biped, used both to integrate
+gaits (``stride``) and by the tracker (``controllers.tracker``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_mj.model import N_COORD, Biped
+
+Array = NDArray[np.float64]
+
+
+def passive_directions(model: Biped, flight: bool) -> Array:
+    """E (p, 11): stance p = 1 (theta_toe), flight p = 3 (x_b, y_b, theta_toe)."""
+    r_toe = np.linalg.inv(model.joint_matrix)[:, 0]
+    e = np.zeros((3 if flight else 1, N_COORD))
+    if flight:
+        e[0, 0] = e[1, 1] = 1.0
+    e[-1, 2:] = r_toe
+    return e
+
+
+def passive_accelerations(model: Biped, q: Array, qd: Array, qdd_act: Array, flight: bool) -> Array:
+    """Accelerations z_p (N, p) of the passive coordinates given the actuated part ``qdd_act``
+    (N, 11) of qdd (its passive components zero). Stance: qd's base columns must be zero."""
+    e = passive_directions(model, flight)
+    bias = model.generalized_forces(q, qd, qdd_act, "flight")
+    rhs = -bias @ e.T
+    zero = np.zeros_like(q)
+    cols = [
+        model.generalized_forces(q, zero, np.broadcast_to(ek, q.shape), "flight", gravity=False)
+        @ e.T
+        for ek in e
+    ]
+    return np.linalg.solve(np.stack(cols, axis=-1), rhs[..., None])[..., 0]
+
+
+def computed_torque(
+    model: Biped, q: Array, qd: Array, theta_dd: Array, flight: bool
+) -> tuple[Array, Array, Array]:
+    """Joint torques (N, 8) that realise joint accelerations ``theta_dd`` (N, 8), with the
+    resulting qdd (N, 11) and the external force at the base (N, 2) (stance: ground force)."""
+    q, qd = np.atleast_2d(q), np.atleast_2d(qd)
+    theta_dd = np.atleast_2d(theta_dd)
+    c_full = np.linalg.inv(model.joint_matrix)
+    qdd = np.zeros_like(q)
+    qdd[:, 2:] = theta_dd @ c_full[:, 1:].T
+    z = passive_accelerations(model, q, qd, qdd, flight)
+    qdd += z @ passive_directions(model, flight)
+    gf = model.generalized_forces(q, qd, qdd, "flight")
+    tau, _ = model.joint_torques(gf[:, 2:])
+    return tau, qdd, gf[:, :2]
