@@ -94,6 +94,8 @@ class Bridge:
         s = self._support(support, len(q))
         qd = None if qd is None else np.atleast_2d(qd)
         qdd = None if qdd is None else np.atleast_2d(qdd)
+        if qdd is not None and qd is None:
+            raise ValueError("qdd needs qd: the hip acceleration depends on the rates")
         hip, hip_v, hip_a = self.model.point("hip", q, qd, qdd)
         qpos = np.empty_like(q)
         qpos[:, :2] = hip
@@ -129,6 +131,8 @@ class Bridge:
             _, hip_v0, _ = self.model.point("hip", q, qd)
             qd[:, :2] = qvel[:, :2] - hip_v0
         if qacc is not None:
+            if qvel is None:
+                raise ValueError("qacc needs qvel: the toe acceleration depends on the rates")
             qacc = np.atleast_2d(qacc)
             qdd = np.zeros_like(q)
             qdd[:, 2:] = self._per_side(self._b_inv, s, qacc[:, 2:])

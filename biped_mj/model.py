@@ -354,6 +354,8 @@ class Biped:
 
     def point_jacobian(self, name: str, q: Array) -> Array:
         """d(point)/dq, shape (N, 2, 11)."""
+        if name not in self.point_names:
+            raise ValueError(f"unknown point {name!r}; allowed: {', '.join(self.point_names)}")
         i = self.point_names.index(name)
         return self._points.jacobian(_as2d(q, "q"))[:, i]
 

@@ -160,3 +160,12 @@ def test_bad_support_is_rejected(bridge: Bridge) -> None:
         bridge.to_mujoco(q, support=2)
     with pytest.raises(ValueError, match="support"):
         joint_permutation(-1)
+
+
+def test_accelerations_need_rates(bridge: Bridge) -> None:
+    """The root's (or base's) acceleration has a centripetal part: no rates, no map."""
+    q, _, qdd = random_states(bridge.model.robot, 3, seed=32)
+    with pytest.raises(ValueError, match="qdd needs qd"):
+        bridge.to_mujoco(q, None, qdd)
+    with pytest.raises(ValueError, match="qacc needs qvel"):
+        bridge.from_mujoco(q, None, qdd)

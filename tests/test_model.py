@@ -5,8 +5,8 @@ to 1e-12 relative (a few hundred ulps for sums of ~30 terms of size ~100). Finit
 use the 5-point stencil, in a coordinate with h = 1e-3 (rad or m) and in time along a
 trajectory with h = 1e-4 s (rates of up to ~10 rad/s move the angles by ~1e-3): truncation
 ~h^4 |f^(5)| / 30 <~ 1e-11 and round-off ~eps |f| / h ~ 1e-12 relative, so they are held to
-1e-8 relative, well above both and far below any real error (a wrong term is of the order of
-the quantity itself).
+1e-10 relative (measured: <= 5e-12), above both and far below any real error (a wrong term is
+of the order of the quantity itself).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from biped_mj.model import N_COORD, POINT_NAMES, Biped, col
 
 N = 200  # random states per check
 EXACT = 1e-12  # two closed-form routes, round-off only
-FD = 1e-8  # 5-point finite differences, h = H
+FD = 1e-10  # 5-point finite differences (measured <= 5e-12)
 H = 1e-3  # rad or m, step in one coordinate
 H_T = 1e-4  # s, step in time along a trajectory
 
@@ -189,6 +189,15 @@ def test_points_follow_the_geometry(biped: Biped) -> None:
         leg = b.shank.l + b.thigh.l
         assert np.allclose(dist("ankle_s", "hip"), leg - q[:, col(3)], rtol=0, atol=1e-13)
         assert np.allclose(dist("hip", "ankle_w"), leg - q[:, col(5)], rtol=0, atol=1e-13)
+
+
+def test_bad_names_are_rejected(biped: Biped) -> None:
+    q, _, _ = random_states(biped.robot, 2, seed=13)
+    for call in (lambda: biped.point("heel", q), lambda: biped.point_jacobian("heel", q)):
+        with pytest.raises(ValueError, match="heel"):
+            call()
+    with pytest.raises(ValueError, match="phase"):
+        biped.mass_matrix(q, "walk")
 
 
 def test_ground_force_is_newton(biped: Biped) -> None:
