@@ -66,7 +66,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, make_interp_spline
 
 from biped_mj.io import atomic_write_text
 from biped_mj.model import N_COORD, col
@@ -568,54 +568,78 @@ PAPER_SOURCES = [
 ]
 
 
-# Design numbers of the paper gait (see ``design_paper_gait`` for their sources).
-HIP_HEIGHT_AT_TOUCHDOWN = 0.95  # m, hip above the ground at touchdown and toe-off
+# Design numbers of the paper gait (``design_paper_gait`` gives their sources).
+HIP_HEIGHT_AT_TOUCHDOWN = 0.95  # m, hip above the ground at touchdown and at toe-off
 HIP_LAG_AT_MIDSTANCE = 0.004  # m, hip behind speed t at mid-stance (braking, then propulsion)
 TOE_AHEAD_AT_TOUCHDOWN = 0.31  # m, support toe ahead of the hip at touchdown
-# (fraction of stance, foot angle deg): forefoot touchdown, heel lowering, push-off
-STANCE_FOOT_DEG = ((0.0, 60.0), (0.3, 67.0), (0.55, 66.0), (0.8, 56.0), (1.0, 42.0))
-# (fraction of swing, ankle x - speed t (m), ankle height (m), foot angle (deg)): heel rising
-# behind the body, knee folding to about 100 deg at mid-swing, the leg reaching forward
-SWING_ANKLE_KEYS = (
-    (0.1, -0.42, 0.28, 30.0),
-    (0.2, -0.46, 0.36, 20.0),
-    (0.3, -0.42, 0.36, 20.0),
-    (0.4, -0.32, 0.34, 28.0),
-    (0.5, -0.18, 0.30, 40.0),
-    (0.6, -0.03, 0.26, 52.0),
-    (0.7, 0.10, 0.21, 60.0),
-    (0.8, 0.17, 0.16, 64.0),
-    (0.9, 0.15, 0.135, 62.0),
+# (fraction of stance, foot angle deg): forefoot touchdown, heel lowering a little, push-off
+STANCE_FOOT_DEG = ((0.0, 60.0), (0.35, 64.0), (0.7, 56.0))
+# (fraction of swing, foot angle deg): toe-off, foot hanging below the ankle, reaching forward
+SWING_FOOT_DEG = (
+    (0.0, 38.0), (0.1, 25.0), (0.25, 20.0), (0.4, 28.0), (0.55, 45.0), (0.7, 60.0),
+    (0.85, 64.0),
 )
+# (fraction of swing, toe height (m)): the toe rising as the heel kicks up behind the body,
+# clearing the ground through mid-swing and descending to land
+SWING_TOE_HEIGHT = (
+    (0.1, 0.035), (0.2, 0.11), (0.3, 0.15), (0.4, 0.15), (0.5, 0.14), (0.6, 0.13),
+    (0.7, 0.12), (0.8, 0.09), (0.9, 0.05),
+)
+SWING_TOE_RISE = 0.2  # fraction of swing over which the toe's forward speed builds up
+SWING_TOE_STOP = 0.08  # fraction of swing over which it stops before touchdown
+TORSO_RAD = (-0.10, -0.12, -0.11, -0.095)  # rad, q7 at touchdown, mid-stance, toe-off, apex
+BREAKPOINT_DT = 1.0 / 60.0  # s, about one video frame at 60 Hz
+
+
+def _swing_progress(sig: Array) -> Array:
+    """Fraction 0 -> 1 of the swing toe's forward travel at swing fractions ``sig``.
+
+    The toe's speed over the ground is (1 - exp(-(s / rise)^2)) (1 - exp(-((1 - s) / stop)^2)),
+    normalised: zero speed and acceleration at toe-off and touchdown, a quick rise to a cruise
+    and a short stop (a long stop would leave the foot far ahead of the hip before landing).
+    """
+    s = np.linspace(0.0, 1.0, 4001)
+    speed = (1.0 - np.exp(-((s / SWING_TOE_RISE) ** 2))) * (
+        1.0 - np.exp(-(((1.0 - s) / SWING_TOE_STOP) ** 2))
+    )
+    progress = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(s))])
+    return np.interp(sig, s, progress / progress[-1])
 
 
 def design_paper_gait(params: Params = PARAMS) -> GaitSpec:
     """The project's ``paper`` gait: human-like forefoot (toe) running at the paper's timing.
 
-    Design (leg A; leg B is the same one stride later and one stride length ahead):
+    The paper's breakpoints came from photographs of a person running on the toes at 2 m/s,
+    which are not published. This design follows human data and the physics of the paper's
+    timing (2 m/s, stance 0.267 s, flight 0.2 s); breakpoints are spaced about one 60 Hz video
+    frame apart (16 per stance, 12 per flight), like points digitised from film:
 
     - Hip height: spring-mass running (Blickhan 1989). In flight the hip follows the ballistic
       parabola of a 0.2 s flight (rise g Tf^2 / 8 = 4.9 cm); in stance it follows the centre of
       mass under a single-hump (half-sine) vertical force whose impulse balances gravity over the
       stride: peak (pi/2)(T_stride / T_stance) = 2.75 body weights, the human range
-      (Cavanagh & Lafortune 1980; Munro et al. 1987). That makes the stance dip about 10.7 cm,
-      so the whole excursion is about 15.6 cm: more than a human's 5-10 cm at 2 m/s (Novacheck
-      1998), because the paper's 0.2 s flight is about twice a human's at this speed; a hip
-      path with a human excursion would need a far larger force peak with this timing.
-    - Hip forward motion: speed t plus a 4 mm lag at mid-stance (braking then propulsion,
-      Munro et al. 1987).
-    - Support toe fixed for the whole stance, 0.28 m ahead of the hip at touchdown (so 0.254 m
-      behind at toe-off). Foot angle q (toe to ankle, from the vertical): 60 deg at a forefoot
-      touchdown (the sole nearly flat, Lieberman et al. 2010), 68 deg as the heel lowers under
-      load, 42 deg at toe-off after push-off; the stance ankle breakpoints are
-      toe + l1 u(q) at the foot's breakpoints, so the spline toe stays nearly still.
-    - Swing toe: minimum-jerk forward travel of two stride lengths, height peaking at 0.17 m
-      early in swing (the heel high behind the body, knee flexion about 100 deg); foot angle
-      back to 60 deg for the next touchdown.
+      (Cavanagh & Lafortune 1980; Munro et al. 1987). The stance dip is then 10.7 cm and the
+      whole excursion 15.6 cm, more than a human's 5-10 cm at 2 m/s (Novacheck 1998): the
+      paper's 0.2 s flight is about twice a human's at this speed, and a hip path with a human
+      excursion would need a much larger force peak with this timing. Hip height 0.95 m at
+      touchdown and toe-off (leg 0.884 m plus a raised ankle).
+    - Hip forward motion: speed t with a 4 mm lag at mid-stance (braking then propulsion,
+      Munro et al. 1987; sin^4 profile, smooth at touchdown and toe-off).
+    - Support toe fixed through the stance, 0.31 m ahead of the hip at touchdown (0.224 m behind
+      at toe-off). Foot angle q (toe to ankle, from the vertical) 60 deg at a forefoot
+      touchdown, the heel lowering a little under load (64 deg), push-off to 38 deg at toe-off
+      (running on the toes: the heel never reaches the ground; Lieberman et al. 2010). The ankle
+      breakpoints are toe + l1 u(q), so the spline toe stays nearly still.
+    - Swing: the toe leaves and lands with zero velocity and acceleration (``_swing_progress``
+      for its travel of two stride lengths; height a quintic spline through keys, peaking at
+      0.15 m), the heel
+      kicking up behind the body early in swing and the knee folding to about 100 deg
+      (Novacheck 1998), the leg reaching forward and the toe retracting before touchdown.
     - Torso: forward lean 5-7 deg (q7 about -0.1 rad), leaning most at mid-stance
       (Novacheck 1998).
 
-    Breakpoints are rounded to 0.1 mm / 0.1 mrad / 0.1 ms; ``gaits/paper.json`` is this
+    Breakpoints are rounded to 1 um, 1 urad and 1 us (coarser rounding shows up as
+    noise in the accelerations); ``gaits/paper.json`` is this
     function's output (``python -m biped_mj.gait`` rewrites it).
     """
     run, g = params.run, params.g
@@ -623,50 +647,44 @@ def design_paper_gait(params: Params = PARAMS) -> GaitSpec:
     stride, cycle = ts + tf, 2.0 * (ts + tf)
     length = v * stride  # m per stride
     l1 = params.body.foot.l
-    y_td = HIP_HEIGHT_AT_TOUCHDOWN
-    # ---- hip: stance from the half-sine force model, flight ballistic
+    n_st, n_fl = round(ts / BREAKPOINT_DT), round(tf / BREAKPOINT_DT)
+    n_sw = n_fl + n_st + n_fl  # the swing of one leg: flight, the other leg's stance, flight
+    # ---- hip over one stride: stance from the half-sine force model, flight ballistic
+    y0 = HIP_HEIGHT_AT_TOUCHDOWN
     v_td = -g * tf / 2.0  # m/s, vertical velocity at touchdown of a ballistic flight
-    a_pk = (2.0 * (-v_td) + g * ts) * math.pi / (2.0 * ts)  # m/s^2, peak force / M
-
-    def hip_y_stance(tau: Array) -> Array:
-        w = math.pi / ts
-        return y_td + v_td * tau - g * tau**2 / 2 + a_pk / w * (tau - np.sin(w * tau) / w)
-
-    t_st = np.array([0.0, 0.25, 0.5, 0.75]) * ts
-    t_fl = ts + np.array([0.0, 0.25, 0.5, 0.75]) * tf
-    y_fl = y_td - v_td * (t_fl - ts) - g * (t_fl - ts) ** 2 / 2
-    lag = HIP_LAG_AT_MIDSTANCE
-    x_st = -lag * np.sin(math.pi * t_st / ts) ** 2
+    a_pk = (2.0 * (-v_td) + g * ts) * math.pi / (2.0 * ts)  # m/s^2, peak vertical force / M
+    w = math.pi / ts
+    t_st = np.arange(n_st) / n_st * ts
+    t_fl = ts + np.arange(n_fl) / n_fl * tf
+    y_st = y0 + v_td * t_st - g * t_st**2 / 2 + a_pk / w * (t_st - np.sin(w * t_st) / w)
+    y_fl = y0 - v_td * (t_fl - ts) - g * (t_fl - ts) ** 2 / 2
+    x_st = -HIP_LAG_AT_MIDSTANCE * np.sin(w * t_st) ** 4  # x - v t
     hip_t1 = np.concatenate([t_st, t_fl])
-    hip_y1 = np.concatenate([hip_y_stance(t_st), y_fl])
-    hip_x1 = np.concatenate([x_st, np.zeros_like(t_fl)])  # x - v t
     hip_t = np.concatenate([hip_t1, hip_t1 + stride])
-    hip_x = np.concatenate([hip_x1, hip_x1]) + v * hip_t
-    hip_y = np.concatenate([hip_y1, hip_y1])
+    hip_x = np.tile(np.concatenate([x_st, np.zeros_like(t_fl)]), 2) + v * hip_t
+    hip_y = np.tile(np.concatenate([y_st, y_fl]), 2)
     # ---- torso (period one stride)
     q7_t1 = np.array([0.0, 0.5 * ts, ts, ts + 0.5 * tf])
-    q7_1 = np.array([-0.10, -0.12, -0.11, -0.095])
     q7_t = np.concatenate([q7_t1, q7_t1 + stride])
-    q7 = np.concatenate([q7_1, q7_1])
-    # ---- leg A stance: toe fixed at (x0, 0); foot angle keyframes over the stance fraction
-    x0 = TOE_AHEAD_AT_TOUCHDOWN  # m (hip x = 0 at t = 0)
-    st = np.arange(7) / 7.0 * ts
-    foot_st = CubicSpline(*np.array(STANCE_FOOT_DEG).T, bc_type="natural")
-    q_st = np.radians(foot_st(st / ts))
-    toe_x_st = np.full_like(st, x0)
-    ank_x_st = toe_x_st - l1 * np.sin(q_st)
-    ank_y_st = l1 * np.cos(q_st)
-    # ---- leg A swing: toe-off (toe still at x0), then ankle keyframes relative to speed t
-    q_to = math.radians(float(foot_st(1.0)))
-    sw_key = np.array(SWING_ANKLE_KEYS)
-    sw = ts + sw_key[:, 0] * (cycle - ts)
-    ank_x_sw = np.concatenate([[x0 - l1 * math.sin(q_to)], v * sw + sw_key[:, 1]])
-    ank_y_sw = np.concatenate([[l1 * math.cos(q_to)], sw_key[:, 2]])
-    q_sw = np.concatenate([[q_to], np.radians(sw_key[:, 3])])
-    leg_t = np.concatenate([st, [ts], sw])
-    leg_q = np.concatenate([q_st, q_sw])
-    ank_x = np.concatenate([ank_x_st, ank_x_sw])
-    ank_y = np.concatenate([ank_y_st, ank_y_sw])
+    q7 = np.tile(np.array(TORSO_RAD), 2)
+    # ---- leg A over the cycle: foot angle (periodic spline through the keys) and toe path
+    t_sw = cycle - ts  # s, swing duration
+    key_t = np.array([f * ts for f, _ in STANCE_FOOT_DEG] + [ts + f * t_sw for f, _ in
+                                                            SWING_FOOT_DEG])
+    key_q = np.radians([q for _, q in STANCE_FOOT_DEG] + [q for _, q in SWING_FOOT_DEG])
+    foot = CubicSpline(np.append(key_t, cycle), np.append(key_q, key_q[0]), bc_type="periodic")
+    leg_t = np.concatenate([t_st, ts + np.arange(n_sw) / n_sw * t_sw])
+    leg_q = foot(leg_t)
+    x0 = TOE_AHEAD_AT_TOUCHDOWN  # m, toe x in stance (hip x = 0 at t = 0)
+    sig_k = np.array([0.0] + [k[0] for k in SWING_TOE_HEIGHT] + [1.0])
+    toe_y_k = np.array([0.0] + [k[1] for k in SWING_TOE_HEIGHT] + [0.0])
+    rest = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])  # no velocity or acceleration at ends
+    sig = np.clip((leg_t - ts) / t_sw, 0.0, 1.0)
+    in_swing = sig > 0
+    toe_x = x0 + 2.0 * length * _swing_progress(sig)
+    toe_y = np.where(in_swing, make_interp_spline(sig_k, toe_y_k, k=5, bc_type=rest)(sig), 0.0)
+    ank_x = toe_x - l1 * np.sin(leg_q)
+    ank_y = toe_y + l1 * np.cos(leg_q)
     # ---- leg B: one stride later, one stride length ahead, wrapped into [0, cycle)
     tb = leg_t + stride
     wrap = tb >= cycle
@@ -674,7 +692,7 @@ def design_paper_gait(params: Params = PARAMS) -> GaitSpec:
     xb = ank_x + length - np.where(wrap, 2.0 * length, 0.0)
     order = np.argsort(tb)
 
-    def r(x: Array, digits: int = 4) -> Array:
+    def r(x: Array, digits: int = 6) -> Array:
         return np.round(x, digits)
 
     channels = {
@@ -689,7 +707,7 @@ def design_paper_gait(params: Params = PARAMS) -> GaitSpec:
         name="paper",
         description=(
             "The project's human-like forefoot (toe) running gait at the paper's timing "
-            "(2 m/s, stance 0.267 s, flight 0.2 s): the paper's own breakpoints came from "
+            "(2 m/s, stance 0.267 s, flight 0.2 s); the paper's own breakpoints came from "
             "unpublished photographs. Written by biped_mj.gait.design_paper_gait, whose "
             "docstring gives every design number and its source."
         ),
