@@ -21,6 +21,9 @@ Gait file format (JSON, ``"format": "biped_mj-gait"``, ``"version": 1``)::
       }
     }
 
+Other top-level fields (for example an optimiser's ``cost`` and ``bounds``) are kept as they are
+(``GaitSpec.extra``) and reported beside the gait's energies.
+
 Conventions:
 
 - Paper frame (``model`` module): x forward, y up, metres; a link angle is measured from the
@@ -98,6 +101,7 @@ class GaitSpec:
     description: str = ""
     sources: list[str] = field(default_factory=list)
     robot: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)  # other top-level fields, kept as is
 
     @property
     def stride_s(self) -> float:
@@ -110,7 +114,7 @@ class GaitSpec:
         return 2.0 * self.stride_s
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON object of the file format (lists of floats)."""
+        """The JSON object of the file format (lists of floats), extra fields after the rest."""
         return {
             "format": FORMAT,
             "version": VERSION,
@@ -125,7 +129,14 @@ class GaitSpec:
                 c: {k: [float(x) for x in v] for k, v in self.channels[c].items()}
                 for c in CHANNELS
             },
+            **{k: v for k, v in self.extra.items() if k not in _KNOWN_FIELDS},
         }
+
+
+_KNOWN_FIELDS = (
+    "format", "version", "name", "description", "sources", "robot", "speed_mps", "stance_s",
+    "flight_s", "channels",
+)
 
 
 def _value_keys(channel: str) -> tuple[str, ...]:
@@ -209,7 +220,7 @@ def spec_from_json(data: Any, where: str = "gait") -> GaitSpec:
     return GaitSpec(
         name=str(data["name"]), speed_mps=speed, stance_s=stance, flight_s=flight,
         channels=channels, description=str(data.get("description", "")), sources=sources,
-        robot=robot,
+        robot=robot, extra={k: v for k, v in data.items() if k not in _KNOWN_FIELDS},
     )
 
 
