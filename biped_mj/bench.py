@@ -121,7 +121,7 @@ def bench_inverse_dynamics_case(robot: str, phase: str, n: int, repeats: int) ->
     rel = float((err / np.abs(reference).max(axis=1)).max())
 
     t_ours = _best_time(lambda: biped.generalized_forces(q, qd, qdd, phase), repeats)
-    t_mj = _best_time(lambda: mj_inverse_loop(m, qpos, qvel, qacc), max(1, repeats // 3))
+    t_mj = _best_time(lambda: mj_inverse_loop(m, qpos, qvel, qacc), repeats)
     return BenchRow(
         name=f"inverse dynamics, robot {robot}, {phase}",
         ours=n / t_ours, mujoco=n / t_mj, unit="samples/s",
