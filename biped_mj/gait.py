@@ -282,12 +282,20 @@ def validate(spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "
     ))
     b = params.body
     reach = b.shank.l + b.thigh.l
+    hip, _, _ = traj.channel_xy("hip", t)
     for ankle in ("ankle_1", "ankle_6"):
-        hip, _, _ = traj.channel_xy("hip", t)
         ank, _, _ = traj.channel_xy(ankle, t)
         dvec = hip - ank
         dist = np.hypot(dvec[:, 0], dvec[:, 1])
         if robot == "I":
+            up = dvec[:, 1] <= 0.0
+            if up.any():
+                i = int(np.argmax(up))
+                raise ValueError(
+                    f"{where}: {ankle} is {-dvec[i, 1]:.4f} m above the hip at t = {t[i]:.4f} s, "
+                    "so Robot I's knee would bend backwards (flexion < 0); allowed: ankle "
+                    "below the hip"
+                )
             far = dist > reach - _REACH_TOL
             if far.any():
                 i = int(np.argmax(dist))
@@ -301,14 +309,6 @@ def validate(spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "
                 raise ValueError(
                     f"{where}: hip-to-{ankle} distance {dist[i]:.4f} m at t = {t[i]:.4f} s "
                     f"is shorter than Robot I's leg can fold; allowed: > |l2 - l3|"
-                )
-            up = dvec[:, 1] <= 0.0
-            if up.any():
-                i = int(np.argmax(up))
-                raise ValueError(
-                    f"{where}: {ankle} is {-dvec[i, 1]:.4f} m above the hip at t = {t[i]:.4f} s, "
-                    "so Robot I's knee would bend backwards (flexion < 0); allowed: ankle "
-                    "below the hip"
                 )
         else:
             lo, hi = reach - params.ranges.knee_slide[1], reach
