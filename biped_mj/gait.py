@@ -557,25 +557,26 @@ def load_trajectory(name_or_path: str, robot: str, params: Params = PARAMS) -> G
 
 
 # ------------------------------------------------------------------- the built-in paper gait
-PAPER_SOURCES = [
-    "T. F. Novacheck, 'The biomechanics of running', Gait & Posture 7 (1998) 77-95: "
-    "sagittal joint angles over the running cycle (knee flexion about 20 deg at initial "
-    "contact, about 40-45 deg at mid-stance, about 90 deg or more in swing; slight forward "
-    "trunk lean), stance/swing timing, centre-of-mass excursion decreasing with speed.",
+PAPER_SOURCES = [  # "citation. Used for: what"
+    "T. F. Novacheck, 'The biomechanics of running', Gait & Posture 7 (1998) 77-95. "
+    "Used for: sagittal joint angles over the running cycle (knee flexion about 20 deg at "
+    "initial contact, about 40-45 deg at mid-stance, about 90 deg or more in swing; slight "
+    "forward trunk lean), stance/swing timing, centre-of-mass excursion decreasing with speed.",
     "P. R. Cavanagh and M. A. Lafortune, 'Ground reaction forces in distance running', "
-    "J. Biomech. 13 (1980) 397-406: vertical ground reaction force of runners (peak about "
-    "2.8 body weights at 4.5 m/s) and its smooth single-hump shape.",
+    "J. Biomech. 13 (1980) 397-406. Used for: vertical ground reaction force of runners "
+    "(peak about 2.8 body weights at 4.5 m/s) and its smooth single-hump shape.",
     "C. F. Munro, D. I. Miller and A. J. Fuglevand, 'Ground reaction forces in running: a "
-    "reexamination', J. Biomech. 20 (1987) 147-155: peak vertical force about 2.5 body "
-    "weights at 3 m/s rising to about 2.8 at 5 m/s; braking-then-propulsive horizontal force.",
+    "reexamination', J. Biomech. 20 (1987) 147-155. Used for: peak vertical force about 2.5 "
+    "body weights at 3 m/s rising to about 2.8 at 5 m/s; braking-then-propulsive horizontal "
+    "force.",
     "D. E. Lieberman et al., 'Foot strike patterns and collision forces in habitually barefoot "
-    "versus shod runners', Nature 463 (2010) 531-535: forefoot strike with a plantarflexed foot, "
-    "the heel lowering after contact, no impact transient.",
-    "D. A. Winter, 'Biomechanics and Motor Control of Human Movement', 4th ed., Wiley (2009): "
-    "segment kinematics conventions and reference data.",
+    "versus shod runners', Nature 463 (2010) 531-535. Used for: forefoot strike with a "
+    "plantarflexed foot, the heel lowering after contact, no impact transient.",
+    "D. A. Winter, 'Biomechanics and Motor Control of Human Movement', 4th ed., Wiley (2009). "
+    "Used for: segment kinematics conventions and reference data.",
     "R. Blickhan, 'The spring-mass model for running and hopping', J. Biomech. 22 (1989) "
-    "1217-1227: the whole-body centre of mass moves like a mass on a leg spring, ballistic in "
-    "flight.",
+    "1217-1227. Used for: the whole-body centre of mass moves like a mass on a leg spring, "
+    "ballistic in flight.",
 ]
 
 

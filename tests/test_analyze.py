@@ -212,3 +212,34 @@ def test_impulse_bound_holds_whatever_the_knees(result) -> None:
     remainder = summary["ngrf_impulse_bound_Ns"] - summary["ngrf_impulse_per_stride_Ns"]
     assert abs(remainder) < 0.1 * summary["ngrf_impulse_bound_Ns"]
     assert abs(mean_bw - bound) < 0.1 * bound
+
+
+# ----------------------------------------------------------------- figures and report
+def test_paper_figures_are_written(tmp_path: Path) -> None:
+    from biped_mj.figures import FIGURE_NAMES, paper_figures
+
+    res = {r: analyze(r, "paper", n_per_stride=200) for r in ROBOTS}
+    paths = paper_figures({r: v[0] for r, v in res.items()}, {r: v[1] for r, v in res.items()},
+                          tmp_path)
+    assert sorted(p.name for p in paths) == sorted(FIGURE_NAMES.values())
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+
+
+def test_report_has_every_claim_and_takes_later_sections(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from biped_mj import report
+
+    monkeypatch.setattr(report, "gait_path", lambda name, robot: tmp_path / f"none_{robot}")
+    path = report.write_report(
+        tmp_path / "R.md", closed_loop={"I": {"energy_abs_J_per_stride": 812.5}},
+        extra_sections=[("Stability", "Floquet multipliers inside the unit circle.")],
+    )
+    text = path.read_text()
+    for needle in ("1.108 kJ", "0.527 kJ", "nearly 4", "0.427 s", "0.467 s", "1.75 BW",
+                   "human measurements", "Recovery-leg torques", "start and end of stance",
+                   "consistent gait file is not generated for Robot I and II",
+                   "biped-mj gait optimize --robot R", "812.500", "## Stability",
+                   "Munro", "Cavanagh"):
+        assert needle in text, needle
