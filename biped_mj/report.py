@@ -174,7 +174,7 @@ def _claims(s: dict[str, dict[str, Any]]) -> str:
          "breakpoints (see the sparse variant below, where the touchdown and toe-off spikes "
          "appear)."),
         ("Stride duration", "0.427 s", f"{PARAMS.run.stride:.3f} s", "paper slip",
-         "0.267 s stance + 0.2 s flight = 0.467 s (the paper's 0.427 s is arithmetic)."),
+         "0.267 s stance + 0.2 s flight = 0.467 s (the paper's 0.427 s is an arithmetic slip)."),
         ("M_s(1,2), Eqs 5 and 6", "as printed", "reproduced", "reproduced",
          "The model's mass matrix entry equals Eqs 5, 6 at random states "
          "(tests/test_model.py); Eq 9's M_f = M_s holds for the 9x9 angle block."),
