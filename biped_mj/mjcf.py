@@ -78,8 +78,8 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
           <body name="foot_{side}" pos="0 0 {_f(-s.l)}">
             {_inertial(-(f.l - f.a), f.m, f.inertia)}
             <joint name="ankle_{side}" class="ankle"/>
-            <geom name="foot_{side}" class="limb" material="{color}" size="0.015"
-                  fromto="0 0 0 0 0 {_f(-(f.l - 0.05))}"/>
+            <geom name="foot_{side}" class="limb" material="{color}" size="0.012"
+                  fromto="0 0 0 0 0 {_f(-(f.l - 0.07))}"/>
             <geom name="toe_{side}" class="toe" pos="0 0 {_f(-f.l)}"/>
             <site name="toe_{side}" pos="0 0 {_f(-f.l)}" size="0.01"/>
           </body>

@@ -48,15 +48,18 @@ GAIT_DIR = Path(__file__).resolve().parent / "gaits"
 class Bounds:
     """Human-like bounds of a consistent gait (rad, m). Documented in the README."""
 
-    mu: float = 0.6  # friction used by the optimiser (the check uses 0.7 / 0.8)
+    mu: float = 0.5  # friction used by the optimiser (the checks use 0.7 and 0.8)
     clearance: float = 0.03  # m, swing toe height in mid-swing
-    ankle_height: float = 0.03  # m, stance ankle above ground
+    # m, stance ankle above ground: no lower than a flat foot's ankle, 0.039 H (Winter,
+    # "Biomechanics and Motor Control of Human Movement", 4th ed. 2009, Fig. 4.1)
+    ankle_height: float = 0.039 * PARAMS.body.height
     knee_flexion: tuple[float, float] = (0.05, 2.3)  # rad, Robot I
     slide: tuple[float, float] = (0.01, 0.30)  # m, Robot II (travel 0..0.35 in the MJCF)
     ankle: tuple[float, float] = (-2.0, 1.0)  # rad, ankle joint (q_shank - q_foot)
     hip: tuple[float, float] = (-1.0, 1.9)  # rad, hip joint (q7 - q_thigh)
     torso: tuple[float, float] = (-0.35, 0.10)  # rad, q7 (negative leans forward)
     ankle_below_hip: float = 0.3  # m, swing ankle at least this far below the hip
+    torque_fraction: float = 0.8  # joint torques within this fraction of the actuator limits
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,7 @@ class Weights:
     torque: float = 150.0  # N m per unit effort residual
     force_knee: float = 1500.0  # N per unit effort residual (Robot II knees)
     effort: float = 0.3  # overall factor on the effort residuals
+    grf_profile: float = 0.1  # body weights of F_n deviation from a half-sine, per unit (RMS)
 
 
 @dataclass
@@ -81,8 +85,8 @@ class GaitProblem:
 
     robot: str
     x_ref: Array  # starting knots (for the deviation cost)
-    n_knots: int = 8
-    dt: float = 0.002
+    n_knots: int = 12
+    dt: float = 0.004
     bounds: Bounds = field(default_factory=Bounds)
     weights: Weights = field(default_factory=Weights)
 
@@ -100,6 +104,15 @@ class GaitProblem:
         if self.robot == "II":
             scale[[1, 4]] = self.weights.force_knee
         self.effort_scale = scale
+        act = PARAMS.actuation
+        knee = act.knee if self.robot == "I" else act.knee_force
+        self.torque_limit = self.bounds.torque_fraction * np.array(
+            [act.ankle, knee, act.hip, act.hip, knee, act.ankle, act.shoulder, act.shoulder]
+        )
+        # human-like vertical force: a half sine whose impulse carries the weight over a stride
+        ts = t[self.stance]
+        amp = 0.5 * np.pi * self.shooter.stride / self.shooter.stance
+        self.fn_profile = amp * np.sin(np.pi * ts / self.shooter.stance)  # body weights
 
     # ------------------------------------------------------------------ residuals
     def residuals(self, x: Array) -> Array:
@@ -140,7 +153,7 @@ class GaitProblem:
         joints = m.joint_angles(q).reshape(bsz, n_t, 8)
         ineq = [
             relu(-fn),
-            relu(np.abs(ft) - bd.mu * fn),
+            10.0 * relu(np.abs(ft) - bd.mu * fn),  # weighted: matters where F_n is small
             relu(bd.clearance - toe_w[:, self.mid_swing]),
             relu(-toe_w[:, :-1]),
             relu(-toe_s[:, ~st]),
@@ -155,14 +168,18 @@ class GaitProblem:
         knee_lo, knee_hi = bd.knee_flexion if self.robot == "I" else bd.slide
         for j in (1, 4):
             ineq += [relu(knee_lo - joints[..., j]), relu(joints[..., j] - knee_hi)]
+        tj_all, _ = m.joint_torques(gf[..., 2:].reshape(-1, 9))
+        tj_all = tj_all.reshape(bsz, n_t, 8)
+        ineq.append(relu(np.abs(tj_all) - self.torque_limit) / self.effort_scale)
         n_k = self.n_knots * N_LEG_JOINTS
         dev = (x[:, :n_k] - self.x_ref[:n_k]) / w.dev / np.sqrt(n_k)
-        tj, _ = m.joint_torques(gf[:, self.effort_idx, 2:].reshape(-1, 9))
+        tj = tj_all[:, self.effort_idx]
         eff = np.sqrt(w.effort / len(self.effort_idx)) * (tj / self.effort_scale)
+        prof = (fn - self.fn_profile) / w.grf_profile / np.sqrt(len(self.fn_profile))
         return np.concatenate(
             [np.column_stack(eq)]
             + [z.reshape(bsz, -1) / w.ineq for z in ineq]
-            + [dev, eff.reshape(bsz, -1)],
+            + [dev, eff.reshape(bsz, -1), prof],
             axis=1,
         )
 
@@ -260,6 +277,16 @@ def refine_equalities(pb: GaitProblem, x: Array, iters: int = 10, tol: float = 1
     return x
 
 
+def finalize(res: OptimizeResult, dt: float = 0.001) -> OptimizeResult:
+    """Re-integrate at a finer step ``dt`` and restore the equalities there (a few
+    Gauss-Newton steps), so the exported breakpoints are dense and exact."""
+    pb = res.problem
+    fine = GaitProblem(pb.robot, pb.x_ref, pb.n_knots, dt, pb.bounds, pb.weights)
+    x = refine_equalities(fine, res.x)
+    cost = 0.5 * float(np.sum(fine.residuals(x)[0] ** 2))
+    return OptimizeResult(res.robot, x, res.x0, cost, res.seconds, res.iterations, fine)
+
+
 def to_gait_spec(res: OptimizeResult, name: str = "consistent") -> GaitSpec:
     """The optimised stride as a gait file: a breakpoint at every integration step of both
     strides of the cycle (the second is the first with the legs swapped, one stride ahead)."""
@@ -303,4 +330,40 @@ def to_gait_spec(res: OptimizeResult, name: str = "consistent") -> GaitSpec:
             f"{rep['knot_change_rms_rad']:.3f} rad RMS."
         ),
         sources=["biped_mj.optimize (shooting on the shape knots of biped_mj.stride)"],
+    )
+
+
+def starting_knots(robot: str, start: str, n_knots: int = 12) -> Array:
+    """Knots of gait ``start`` ("paper" or a gait file) sampled for the shooter."""
+    from biped_mj.gait import load_trajectory
+
+    traj = load_trajectory(start, robot)
+    shooter = StrideShooter(robot, n_knots, 0.004)
+
+    def sample(t: Array) -> tuple[Array, Array]:
+        s = traj.sample(t)
+        return s.q, s.qd
+
+    return knots_from_trajectory(shooter, sample)
+
+
+def optimize_cli(robot: str, start: str, out: str | None, quick: bool = False) -> None:
+    """``biped-mj gait optimize``: write the consistent gait of ``robot`` (atomically)."""
+    from biped_mj.gait import save_gait
+    from biped_mj.io import write_json
+
+    check_robot(robot)
+    path = Path(out) if out else GAIT_DIR / f"consistent_{robot.lower()}.json"
+    if path.suffix != ".json":
+        raise ValueError(f"--out {str(path)!r} must be a .json gait file")
+    x0 = starting_knots(robot, start)
+    res = optimize_gait(robot, x0, max_iter=8 if quick else 150)
+    fine = finalize(res)
+    rep = fine.report()
+    save_gait(to_gait_spec(fine), path)
+    write_json(path.with_suffix(".report.json"), {"robot": robot, "start": start, **rep})
+    print(
+        f"robot {robot}: consistent gait -> {path} in {res.seconds:.1f} s "
+        f"({res.iterations} evaluations); knots moved {rep['knot_change_rms_rad']:.3f} rad RMS "
+        f"from {start!r}"
     )

@@ -2,7 +2,7 @@
 
 A stride is stance [0, T_s] on the toe of leg 1-3 followed by flight [T_s, T]. The *shape* is
 the 8 actuated joint coordinates theta (``model.JOINT_NAMES``): the six leg joints are a
-periodic cubic spline over the cycle whose second stride is the first with the legs swapped, so
+periodic quintic spline over the cycle whose second stride is the first with the legs swapped, so
 theta(t + T) = P theta(t) by construction; the arms follow the thighs (Eqs 13-14), i.e.
 shoulder_8 = hip_w and shoulder_9 = hip_s. What the actuators cannot set is integrated:
 
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import make_interp_spline
 
 from biped_mj.model import N_COORD, Biped
 from biped_mj.params import PARAMS, Params
@@ -37,10 +37,16 @@ SWAP = np.array([5, 4, 3, 2, 1, 0])  # leg joints of the next stride (support <-
 
 
 def _periodic_basis(n_knots: int, period: float, times: Array) -> tuple[Array, Array, Array]:
-    """Cardinal periodic cubic-spline basis: value, 1st and 2nd derivative, (n_t, n_knots)."""
+    """Cardinal periodic quintic-spline basis: value, 1st and 2nd derivative, (n_t, n_knots).
+
+    Quintic, not cubic: the shape's third derivative is then continuous, so the integrated
+    motion is smooth enough for the gait file's cubic splines through dense breakpoints to
+    reproduce its accelerations (a cubic shape's jumps in the third derivative at the knots
+    leave toe-moment residuals of tens of N m near each knot after re-interpolation).
+    """
     tk = np.arange(n_knots + 1) * period / n_knots
     eye = np.vstack([np.eye(n_knots), np.eye(n_knots)[:1]])
-    sp = CubicSpline(tk, eye, bc_type="periodic")
+    sp = make_interp_spline(tk, eye, k=5, bc_type="periodic")
     tt = np.mod(times, period)
     return sp(tt), sp(tt, 1), sp(tt, 2)
 

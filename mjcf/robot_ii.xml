@@ -79,8 +79,8 @@
           <body name="foot_l" pos="0 0 -0.4428">
             <inertial pos="0 0 -0.1116" mass="0.9425" diaginertia="0.0106 0.0106 0.00106"/>
             <joint name="ankle_l" class="ankle"/>
-            <geom name="foot_l" class="limb" material="leg_near" size="0.015"
-                  fromto="0 0 0 0 0 -0.1732"/>
+            <geom name="foot_l" class="limb" material="leg_near" size="0.012"
+                  fromto="0 0 0 0 0 -0.1532"/>
             <geom name="toe_l" class="toe" pos="0 0 -0.2232"/>
             <site name="toe_l" pos="0 0 -0.2232" size="0.01"/>
           </body>
@@ -100,8 +100,8 @@
           <body name="foot_r" pos="0 0 -0.4428">
             <inertial pos="0 0 -0.1116" mass="0.9425" diaginertia="0.0106 0.0106 0.00106"/>
             <joint name="ankle_r" class="ankle"/>
-            <geom name="foot_r" class="limb" material="leg_far" size="0.015"
-                  fromto="0 0 0 0 0 -0.1732"/>
+            <geom name="foot_r" class="limb" material="leg_far" size="0.012"
+                  fromto="0 0 0 0 0 -0.1532"/>
             <geom name="toe_r" class="toe" pos="0 0 -0.2232"/>
             <site name="toe_r" pos="0 0 -0.2232" size="0.01"/>
           </body>

@@ -1,0 +1,85 @@
+"""The main job (``make run``, ``biped-mj all``): both robots, end to end.
+
+For each robot: the paper gait and the shipped consistent gait through the analytic inverse
+dynamics (``analyze``), a closed-loop run of the consistent gait in MuJoCo, its video and
+figures; then the paper figures and ``REPRODUCTION.md`` with the closed-loop numbers. Outputs
+go to ``out`` (default ``renders/``); per-robot data (reference.npz, rollout.npz, summary.json)
+to ``out/data/robot_<r>/``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from biped_mj.io import atomic_dir, write_json, write_npz
+from biped_mj.params import ROBOTS
+
+
+def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dict[str, Any]:
+    """Run everything; returns the closed-loop summaries by robot."""
+    from biped_mj.analyze import analyze
+    from biped_mj.figures import paper_figures
+    from biped_mj.metrics import analytic_on_trajectory, rollout_summary
+    from biped_mj.report import write_report
+    from biped_mj.rollout import simulate
+    from biped_mj.run_figures import measured_vs_analytic_figure, tracking_figure
+
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    refs: dict[str, Any] = {}
+    sums: dict[str, Any] = {}
+    closed: dict[str, Any] = {}
+    for robot in ROBOTS:
+        ref, summ = analyze(robot, "paper")
+        refs[robot], sums[robot] = ref, summ
+        cref, csumm = analyze(robot, "consistent")
+        print(f"robot {robot}: analytic inverse dynamics of the paper and consistent gaits")
+        ro = simulate(robot, "consistent", strides=strides, seed=0)
+        ro.summary.update(rollout_summary(ro))
+        an = analytic_on_trajectory(robot, ro.arrays)
+        st = ro.arrays["phase"] == 0
+        fn_meas = ro.arrays["grf"][:, :, 2].sum(axis=1)
+        p_meas = (ro.arrays["actuator_force"] * ro.arrays["actuator_velocity"]).sum(axis=1)
+        peak = np.abs(fn_meas[st]).max() if st.any() else 1.0
+        ro.summary["cross_check"] = {
+            "fn_rms_error_over_peak": float(
+                np.sqrt(np.mean((an["F"][st, 1] - fn_meas[st]) ** 2)) / peak
+            ),
+            "power_rms_error_over_rms": float(
+                np.sqrt(np.mean((an["power"][st] - p_meas[st]) ** 2))
+                / np.sqrt(np.mean(p_meas[st] ** 2))
+            ),
+        }
+        ro.summary["reference_consistent"] = {
+            k: csumm[k]
+            for k in ("energy_abs_J_per_stride", "energy_pos_J_per_stride",
+                      "energy_net_J_per_stride", "ngrf_peak_N")
+            if k in csumm
+        }
+        closed[robot] = ro.summary
+        data = out_dir / "data" / f"robot_{robot.lower()}"
+        with atomic_dir(data) as tmp:
+            write_npz(tmp / "reference.npz", **cref)
+            write_npz(tmp / "rollout.npz", **ro.arrays, robot=np.array(robot))
+            write_json(tmp / "summary.json", ro.summary)
+        tracking_figure(ro, out_dir / f"robot_{robot.lower()}_tracking.png")
+        measured_vs_analytic_figure(ro, out_dir / f"robot_{robot.lower()}_measured_vs_analytic.png")
+        if video:
+            from biped_mj.render import render_rollout
+
+            render_rollout(ro, out_dir / f"robot_{robot.lower()}_run.mp4", max_seconds=4.0)
+        s = ro.summary
+        print(
+            f"robot {robot}: {s['strides_completed']} strides, fell={s['fell']}, "
+            f"speed {s.get('speed_mps', float('nan')):.3f} m/s, "
+            f"E_abs {s.get('energy_abs_J_per_stride', float('nan')):.0f} J/stride"
+        )
+    paper_figures(refs, sums, out_dir)
+    path = write_report("REPRODUCTION.md", closed_loop=closed)
+    print(f"wrote {path} and figures in {out_dir} in {time.perf_counter() - t0:.0f} s")
+    return closed

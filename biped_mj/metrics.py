@@ -1,0 +1,109 @@
+"""Headline numbers of a closed-loop run, from MuJoCo's own sensors and the analytic model.
+
+Energy per stride (DESIGN.md section 2), from actuator power P_j = actuator_force_j *
+actuator_velocity_j (joint rate for hinges, slide rate for Robot II's knees):
+E_abs = int sum_j |P_j| dt, E_pos = int sum_j max(P_j, 0) dt, E_net = int sum_j P_j dt.
+A stride runs from one touchdown to the next. "Steady" strides skip the first
+``SETTLE_STRIDES`` after the start.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_mj.model import Biped
+from biped_mj.params import PARAMS
+
+Array = NDArray[np.float64]
+
+SETTLE_STRIDES = 3  # strides after the start that are not counted as steady
+
+
+def stride_bounds(stride: NDArray[np.int_]) -> list[tuple[int, int]]:
+    """[start, end) sample ranges of the complete strides in a log's ``stride`` column."""
+    edges = np.flatnonzero(np.diff(stride) != 0) + 1
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+def energies(power: Array, dt: float) -> dict[str, float]:
+    """E_abs, E_pos, E_net (J) of a power log (n, n_act) sampled every ``dt``."""
+    return {
+        "abs": float(np.abs(power).sum() * dt),
+        "pos": float(np.maximum(power, 0.0).sum() * dt),
+        "net": float(power.sum() * dt),
+    }
+
+
+def analytic_on_trajectory(robot: str, arrays: dict[str, Array]) -> dict[str, Array]:
+    """The analytic model's ground force and joint power along the simulated trajectory.
+
+    Uses the paper-frame state of the log (``q_paper``, ``qd_paper``, ``qdd_paper``); in
+    stance the toe's own small motion in the soft contact is dropped (the paper's stance
+    model), in flight it is kept. Returns ``F`` (n, 2) = [F_t, F_n], ``power`` (n,) W.
+    """
+    model = Biped(robot)
+    q, qd, qdd = arrays["q_paper"], arrays["qd_paper"], arrays["qdd_paper"]
+    stance = arrays["phase"] == 0
+    gf = np.empty_like(q)
+    for ph, mask in (("stance", stance), ("flight", ~stance)):
+        if mask.any():
+            gf[mask] = model.generalized_forces(q[mask], qd[mask], qdd[mask], ph)
+    power = np.einsum("ni,ni->n", gf[:, 2:], qd[:, 2:])
+    return {"F": gf[:, :2], "power": power}
+
+
+def rollout_summary(ro: Any) -> dict[str, Any]:
+    """Summary numbers of a ``rollout.Rollout`` (units in the key names)."""
+    a = ro.arrays
+    dt = float(a["t"][1] - a["t"][0]) if len(a["t"]) > 1 else PARAMS.contact.timestep
+    out: dict[str, Any] = {}
+    bounds = stride_bounds(a["stride"])
+    steady = [b for b in bounds if a["stride"][b[0]] >= SETTLE_STRIDES] or bounds
+    if not steady:
+        return {"steady_strides": 0}
+    mass = sum(PARAMS.body.link(i).m for i in range(1, 10))
+    weight = mass * PARAMS.g
+    power = a["actuator_force"] * a["actuator_velocity"]
+    per = {"abs": [], "pos": [], "net": []}
+    dur, stance, speed, imp_z, imp_x, peaks = [], [], [], [], [], []
+    for s0, s1 in steady:
+        e = energies(power[s0:s1], dt)
+        for k in per:
+            per[k].append(e[k])
+        t_len = (s1 - s0) * dt
+        dur.append(t_len)
+        stance.append(a["contact"][s0:s1].any(axis=1).sum() * dt)
+        speed.append((a["qpos"][s1, 0] - a["qpos"][s0, 0]) / t_len)
+        grf = a["grf"][s0:s1].sum(axis=1)  # (n, 3) both toes
+        imp_z.append(grf[:, 2].sum() * dt / (weight * t_len))
+        imp_x.append(grf[:, 0].sum() * dt)
+        peaks.append(grf[:, 2].max())
+    out.update(
+        steady_strides=len(steady),
+        speed_mps=float(np.mean(speed)),
+        speed_std_mps=float(np.std(speed)),
+        stride_s=float(np.mean(dur)),
+        stance_s=float(np.mean(stance)),
+        flight_s=float(np.mean(dur) - np.mean(stance)),
+        energy_abs_J_per_stride=float(np.mean(per["abs"])),
+        energy_pos_J_per_stride=float(np.mean(per["pos"])),
+        energy_net_J_per_stride=float(np.mean(per["net"])),
+        ngrf_peak_N=float(np.mean(peaks)),
+        ngrf_peak_body_weights=float(np.mean(peaks) / weight),
+        vertical_impulse_over_MgT=float(np.mean(imp_z)),
+        fore_aft_impulse_Ns_per_stride=float(np.mean(imp_x)),
+    )
+    if "ref_joint" in a:
+        err = a["ref_joint"] - a["qpos"][:, 3:]
+        sel = np.concatenate([np.arange(s0, s1) for s0, s1 in steady])
+        out["tracking_rms_rad"] = {
+            name: float(np.sqrt(np.mean(err[sel, i] ** 2)))
+            for i, name in enumerate(
+                ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r",
+                 "shoulder_l", "shoulder_r")
+            )
+        }
+    return out

@@ -1,0 +1,86 @@
+"""Figures of a closed-loop run: tracking, and MuJoCo's measurements against the analytic model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from biped_mj.metrics import analytic_on_trajectory, stride_bounds  # noqa: E402
+
+JOINTS = ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r", "shoulder_l", "shoulder_r")
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def tracking_figure(ro, path: Path, strides: int = 4) -> Path:
+    """Left-leg joint references and measured angles over the last ``strides`` strides."""
+    a = ro.arrays
+    bounds = stride_bounds(a["stride"])
+    s0 = bounds[-strides][0] if len(bounds) >= strides else 0
+    t = a["t"][s0:]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
+    for ax, j in zip(axes, (0, 1, 2), strict=True):
+        unit = "m" if (ro.robot == "II" and j == 1) else "rad"
+        ax.plot(t, a["ref_joint"][s0:, j], "k--", lw=1.2, label="reference")
+        ax.plot(t, a["qpos"][s0:, 3 + j], "C0", lw=1.2, label="MuJoCo")
+        ax.set_ylabel(f"{JOINTS[j]} ({unit})")
+        ax.grid(alpha=0.3)
+        for k in np.flatnonzero(np.diff(a["phase"][s0:]) != 0):
+            ax.axvline(t[k], color="0.85", lw=0.8, zorder=0)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"Robot {ro.robot}: joint tracking (left leg), closed loop in MuJoCo")
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def measured_vs_analytic_figure(ro, path: Path, strides: int = 3) -> Path:
+    """Contact-sensor F_n against the analytic model on the simulated trajectory; actuator
+    power against the analytic joint power; cumulative energy per stride."""
+    a = ro.arrays
+    an = analytic_on_trajectory(ro.robot, a)
+    bounds = stride_bounds(a["stride"])
+    s0 = bounds[-strides][0] if len(bounds) >= strides else 0
+    t = a["t"][s0:]
+    fn_meas = a["grf"][s0:, :, 2].sum(axis=1)
+    stance = a["phase"][s0:] == 0
+    fn_an = np.where(stance, an["F"][s0:, 1], 0.0)
+    p_meas = (a["actuator_force"] * a["actuator_velocity"])[s0:].sum(axis=1)
+    p_an = an["power"][s0:]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=False)
+    axes[0].plot(t, fn_meas, "C0", lw=1.5, label="MuJoCo contact sensors")
+    axes[0].plot(t, fn_an, "k--", lw=1.0, label="analytic (Newton on the simulated motion)")
+    axes[0].set_ylabel("normal GRF (N)")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"Robot {ro.robot}: measured vs analytic")
+    axes[1].plot(t, p_meas, "C1", lw=1.5, label="MuJoCo actuator power")
+    axes[1].plot(t, p_an, "k--", lw=1.0, label="analytic link power")
+    axes[1].set_ylabel("power (W)")
+    axes[1].legend(fontsize=8)
+    for ax in axes[:2]:
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+    dt = float(a["t"][1] - a["t"][0])
+    p_all = a["actuator_force"] * a["actuator_velocity"]
+    for b0, b1 in bounds[-strides:]:
+        tt = a["t"][b0:b1] - a["t"][b0]
+        axes[2].plot(tt, np.cumsum(np.abs(p_all[b0:b1]).sum(axis=1)) * dt, "C2", lw=1)
+        axes[2].plot(tt, np.cumsum(p_all[b0:b1].sum(axis=1)) * dt, "C3", lw=1)
+    axes[2].plot([], [], "C2", label="E_abs = int sum |P| dt")
+    axes[2].plot([], [], "C3", label="E_net = int sum P dt")
+    axes[2].set_xlabel("time in stride (s)")
+    axes[2].set_ylabel("cumulative energy (J)")
+    axes[2].legend(fontsize=8)
+    axes[2].grid(alpha=0.3)
+    return _save(fig, path)

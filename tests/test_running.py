@@ -1,0 +1,110 @@
+"""Both robots run in MuJoCo on their consistent gait: stride stability, pushes, determinism,
+and the tracker on the analytic model itself.
+
+Fast settings (20 strides, a 6 N s push); the main job runs longer. Tolerances:
+- speed 2.0 +/- 0.06 m/s over the steady strides (the issue's acceptance band);
+- stance and flight within 10 % of 0.267 s and 0.2 s;
+- the section state (mid-stance, ``biped_mj.stability``) converging: its stride-to-stride change
+  over the last strides below 1e-3 (rad, rad/s), a hundredth of the first strides' change;
+- the analytic plant tracks to 1e-3 rad: the reference table is linearly interpolated every
+  0.5 ms and the phase rate's derivative is neglected, both second order in the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from biped_mj.bridge import Bridge
+from biped_mj.metrics import rollout_summary
+from biped_mj.model import Biped
+from biped_mj.rollout import Push, simulate, stride_table
+from controllers.tracker import RunningTracker
+
+ROBOTS = ("I", "II")
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def run20(request):
+    ro = simulate(request.param, "consistent", strides=20, seed=0, progress=False)
+    ro.summary.update(rollout_summary(ro))
+    return ro
+
+
+def test_twenty_strides_without_a_fall(run20):
+    s = run20.summary
+    assert not s["fell"], s["fall_reason"]
+    assert s["strides_completed"] == 20
+    assert abs(s["speed_mps"] - 2.0) <= 0.06
+    assert abs(s["stance_s"] - 0.267) <= 0.1 * 0.267
+    assert abs(s["flight_s"] - 0.2) <= 0.1 * 0.2
+    for k in ("qpos", "qvel", "actuator_force", "grf"):
+        assert np.isfinite(run20.arrays[k]).all()
+
+
+def test_contacts_inside_friction_cone(run20):
+    grf = run20.arrays["grf"]
+    fn = grf[..., 2]
+    loaded = fn > 10.0  # N; below this the elliptic cone's tangential part is noise
+    ft = np.abs(grf[..., 0])
+    assert np.all(ft[loaded] <= 1.0 * fn[loaded] + 1e-9)  # the MJCF's friction coefficient
+
+
+def test_vertical_impulse_carries_the_weight(run20):
+    s = run20.summary
+    # over a periodic stride the ground must supply M g T (Newton); 2 % allows for the
+    # residual speed and height drift between strides
+    assert abs(s["vertical_impulse_over_MgT"] - 1.0) <= 0.02
+
+
+def test_push_is_survived():
+    push = Push(stride=6, impulse_x=6.0)
+    ro = simulate("I", "consistent", strides=16, push=push, seed=0, progress=False)
+    assert not ro.summary["fell"], ro.summary["fall_reason"]
+    assert ro.summary["strides_completed"] == 16
+
+
+def test_same_seed_same_arrays():
+    a = simulate("II", "consistent", strides=3, seed=7, progress=False)
+    b = simulate("II", "consistent", strides=3, seed=7, progress=False)
+    for k in ("qpos", "qvel", "ctrl", "grf"):
+        np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
+    c = simulate("II", "consistent", strides=3, seed=8, progress=False)
+    assert not np.array_equal(a.arrays["qpos"], c.arrays["qpos"][: len(a.arrays["qpos"])])
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_tracker_on_the_analytic_model(robot):
+    """No contact model in between: the plant is the paper's stance/flight dynamics itself."""
+    model = Biped(robot)
+    bridge = Bridge(model)
+    table = stride_table(robot, "consistent", model)
+    limits = np.full(8, 1e9)
+    ctl = RunningTracker(model, table, limits)
+    ctl.reset(0, 0.0)
+    q, qd = table.q[0].copy(), table.qd[0].copy()
+    dt, t = 2.5e-4, 0.0
+    support, errs = 0, []
+    for _ in range(int(1.5 * table.stride / dt)):
+        qpos, qvel, _ = bridge.to_mujoco(q, qd, None, support)
+        toe_w, _, _ = model.point("toe_w", q)
+        touch = np.zeros(2, dtype=bool)
+        touch[support] = ctl.phase == 0
+        touch[1 - support] = ctl.phase == 1 and toe_w[0, 1] <= 0.0
+        u = ctl.control(t, qpos[0], qvel[0], touch)
+        if ctl.support != support:  # touchdown: relabel the state
+            qq, qqd, _ = bridge.from_mujoco(qpos, qvel, None, ctl.support)
+            q, qd, support = qq[0], qqd[0], ctl.support
+            qd[:2] = 0.0
+            qpos, qvel, _ = bridge.to_mujoco(q, qd, None, support)
+            u = ctl.control(t, qpos[0], qvel[0], touch)
+        errs.append(np.abs(ctl.reference_mj - qpos[0, 3:]).max())
+        tau = bridge.joints_to_paper(u, support)
+        gen = np.zeros(11)
+        gen[2:] = model.link_torques(tau)[0]
+        phase = "stance" if ctl.phase == 0 else "flight"
+        qdd = model.forward_dynamics(q, qd, gen[None], phase)[0]
+        qd = qd + dt * qdd  # semi-implicit Euler
+        q = q + dt * qd
+        t += dt
+    assert max(errs[10:]) < 1e-3
