@@ -3,14 +3,15 @@
 Rendering goes through EGL (``MUJOCO_GL=egl``, set here before mujoco is imported; Mesa's EGL
 renders on the CPU where there is no GPU). The picture is the model's own: camera ``side``
 (``mode="trackcom"``: it follows the robot's centre of mass at a fixed offset, 4 m to the side,
-so the robot stays in frame and the floor scrolls past), and the checker floor, whose squares
-are 0.5 m on a side (texture ``grid``: a 2 x 2 checker, ``texrepeat="2 2"`` with
-``texuniform``), so at the paper's 2 m/s four squares pass per second, about two per stride of
-0.467 s. Shadows are off and ``offsamples="0"`` in the MJCF, which keeps a frame cheap.
+so the robot stays in frame and the floor scrolls past), and the checker floor (material
+``grid``), whose squares are 0.5 m on a side (measured from a top-down render), so at the
+paper's 2 m/s four squares pass per second, about two per stride of 0.467 s. Shadows are off
+and ``offsamples="0"`` in the MJCF, which keeps a frame cheap: measured on 2 CPU cores with
+Mesa, about 13 ms to render a 640 x 480 frame and 20-25 ms with the h264 encoding.
 
-Optionally the ground force on each loaded toe is drawn as an arrow from the contact point
-(the bottom of the toe sphere), ``NEWTONS_PER_METRE`` long per metre, placed a little towards
-the camera so the leg does not hide it.
+Optionally the ground force on each loaded toe is drawn as an arrow from its contact point
+(the bottom of the toe sphere), 1 m per ``NEWTONS_PER_METRE`` N, placed a little towards the
+camera so the leg does not hide it.
 
 Playback is real time: frame k shows the logged sample nearest t_0 + k / fps.
 
@@ -241,6 +242,9 @@ def write_video(
             for frame in tqdm(frames, total=n_frames, desc=f"video {p.name}", unit="frame",
                               disable=not progress, leave=False):
                 writer.add_image(frame)
+        umask = os.umask(0)
+        os.umask(umask)
+        tmp.chmod(0o666 & ~umask)  # mkstemp's 0600 would keep the video from its readers
         os.replace(tmp, p)
     except BaseException:
         tmp.unlink(missing_ok=True)
