@@ -10,6 +10,14 @@ qvel, qacc; call ``mj_inverse``; copy ``qfrc_inverse`` out), constraints disable
 compute the same rigid-body dynamics. Flight uses the free MJCF robot, stance the toe-pinned
 variant (``pinned``). The coordinate maps (``bridge``, ``pinned.PinnedMap``) run before the
 timing, and each row checks that both answers agree (largest relative error).
+
+Closed loop: ``rollout.simulate`` (controller in the loop at every physics step; its own
+``sim_wall_time_s`` over ``sim_steps``) against MuJoCo's bare physics on the same trajectory,
+the open-loop replay of the logged controls from the same initial state, once through
+``mujoco.rollout.rollout`` (the stepping loop in C) and once as a Python loop of ``mj_step``;
+same model, same timestep. Each row reports the cost per physics step of both sides, the
+controller's own share (``control`` called on the logged states), the closed loop's cost as a
+multiple of the bare physics, and the real-time factor (simulated time over wall time).
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.bridge import Bridge
+from biped_mj.gait import load_trajectory
 from biped_mj.mjcf import robot_xml
 from biped_mj.model import N_COORD, Biped, col
 from biped_mj.params import PARAMS, ROBOTS
@@ -139,10 +148,153 @@ def bench_inverse_dynamics(quick: bool) -> list[BenchRow]:
     ]
 
 
+@dataclass(frozen=True)
+class ClosedLoopTiming:
+    """Per-step wall-clock costs (us) of one closed-loop run and of its bare-physics replays."""
+
+    robot: str
+    gait: str
+    steps: int  # physics steps the closed loop ran (it may end early on a fall)
+    timestep: float  # s
+    closed_loop_us: float  # simulate's stepping loop, per step
+    controller_us: float  # the controller alone, per call, on the logged states
+    rollout_us: float  # mujoco.rollout.rollout replay of the logged controls, per step
+    mj_step_us: float  # Python loop of mj_step on the same controls, per step
+    replay_max_qpos_diff: float  # largest |qpos| difference, replay vs logged closed loop
+
+    @property
+    def cost_ratio(self) -> float:
+        """Closed loop per step over bare physics (``mujoco.rollout``) per step."""
+        return self.closed_loop_us / self.rollout_us
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second of the closed loop."""
+        return self.timestep / (self.closed_loop_us * 1e-6)
+
+
+def bench_gait(robot: str) -> str:
+    """The gait the closed-loop benchmark runs: ``consistent`` if it loads, else ``paper``."""
+    try:
+        load_trajectory("consistent", robot)
+    except (ValueError, OSError):
+        return "paper"
+    return "consistent"
+
+
+def closed_loop_timing(
+    robot: str,
+    strides: int,
+    repeats: int,
+    gait: str | None = None,
+    controller_factory: Callable[..., object] | None = None,
+) -> ClosedLoopTiming:
+    """Time ``strides`` strides of ``rollout.simulate`` (best of ``repeats`` runs) and the bare
+    physics on its logged controls (best of ``repeats`` replays of each kind)."""
+    from mujoco import rollout as mj_rollout
+
+    from biped_mj.rollout import ClosedLoop, simulate
+
+    gait = gait or bench_gait(robot)
+    runs = [
+        simulate(robot, gait, strides, seed=0, controller_factory=controller_factory,
+                 progress=False)
+        for _ in range(repeats)
+    ]
+    ro = min(runs, key=lambda r: r.summary["sim_wall_time_s"])
+    n = int(ro.summary["sim_steps"])
+    if n == 0:
+        raise ValueError(f"robot {robot}, gait {gait!r}: the closed loop ran no step")
+    closed_us = 1e6 * float(ro.summary["sim_wall_time_s"]) / n
+    ctrl = np.ascontiguousarray(ro.arrays["ctrl"])
+
+    # the same initial state as simulate's (ClosedLoop.start with the same seed)
+    loop = ClosedLoop(robot, gait, controller_factory)
+    loop.start(0)
+    m, d = loop.m, loop.d
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    warm0 = d.qacc_warmstart.copy()
+
+    scratch = mujoco.MjData(m)
+    out_state = np.empty((1, n, len(state0)))
+    out_sensor = np.empty((1, n, m.nsensordata))
+
+    def replay_rollout() -> None:
+        mj_rollout.rollout(
+            m, scratch, state0, ctrl[None], initial_warmstart=warm0[None],
+            state=out_state, sensordata=out_sensor,
+        )
+
+    def replay_loop() -> None:
+        mujoco.mj_setState(m, scratch, state0, spec)
+        scratch.qacc_warmstart[:] = warm0
+        dc = scratch.ctrl
+        for i in range(n):
+            dc[:] = ctrl[i]
+            mujoco.mj_step(m, scratch)
+
+    t_roll = _best_time(replay_rollout, repeats)
+    t_loop = _best_time(replay_loop, repeats)
+    # state rows are after each step; the log holds the state before each step
+    qpos_replay = out_state[0, :-1, 1 : 1 + m.nq]
+    diff = float(np.abs(qpos_replay - ro.arrays["qpos"][1:]).max()) if n > 1 else 0.0
+
+    # the controller alone, driven along the logged states from a fresh reset
+    ctl = loop.ctl
+    ctl.reset(support=0, t=float(ro.arrays["t"][0]))
+    t_log, qpos, qvel = ro.arrays["t"], ro.arrays["qpos"], ro.arrays["qvel"]
+    touch = ro.arrays["contact"]
+    t0 = time.perf_counter()
+    for i in range(n):
+        ctl.control(float(t_log[i]), qpos[i], qvel[i], touch[i])
+    ctl_us = 1e6 * (time.perf_counter() - t0) / n
+    return ClosedLoopTiming(
+        robot=robot, gait=gait, steps=n, timestep=float(m.opt.timestep),
+        closed_loop_us=closed_us, controller_us=ctl_us,
+        rollout_us=1e6 * t_roll / n, mj_step_us=1e6 * t_loop / n,
+        replay_max_qpos_diff=diff,
+    )
+
+
+def bench_closed_loop(quick: bool) -> list[BenchRow]:
+    """Closed-loop stepping against MuJoCo's bare physics on the same trajectory."""
+    strides, repeats = (2, 1) if quick else (10, 3)
+    rows = []
+    for robot in ROBOTS:
+        tm = closed_loop_timing(robot, strides, repeats)
+        common = (
+            f"gait {tm.gait}, {tm.steps} steps of {tm.timestep * 1e3:g} ms; per step: closed "
+            f"loop {tm.closed_loop_us:.1f} us (controller {tm.controller_us:.1f} us)"
+        )
+        rows.append(BenchRow(
+            name=f"closed loop vs mujoco.rollout replay, robot {robot}",
+            ours=1e6 / tm.closed_loop_us, mujoco=1e6 / tm.rollout_us, unit="steps/s",
+            note=(
+                f"{common}, rollout {tm.rollout_us:.1f} us; closed loop costs "
+                f"{tm.cost_ratio:.2f}x bare physics (goal <= 2); real-time factor "
+                f"{tm.real_time_factor:.1f} (bare {tm.timestep / (tm.rollout_us * 1e-6):.0f}); "
+                f"replay vs log max |dqpos| {tm.replay_max_qpos_diff:.1e}"
+            ),
+            max_rel_diff=tm.replay_max_qpos_diff,
+        ))
+        rows.append(BenchRow(
+            name=f"closed loop vs mj_step loop, robot {robot}",
+            ours=1e6 / tm.closed_loop_us, mujoco=1e6 / tm.mj_step_us, unit="steps/s",
+            note=(
+                f"per step: mj_step loop {tm.mj_step_us:.1f} us; closed loop costs "
+                f"{tm.closed_loop_us / tm.mj_step_us:.2f}x"
+            ),
+        ))
+    return rows
+
+
 # Every benchmark: (quick) -> rows. Add new ones (e.g. closed-loop stepping against a bare
 # mj_step loop) as functions above and list them here; run_benchmarks prints them all.
 BENCHMARKS: list[Callable[[bool], list[BenchRow]]] = [
     bench_inverse_dynamics,
+    bench_closed_loop,
 ]
 
 
@@ -150,7 +302,7 @@ def format_rows(rows: list[BenchRow]) -> str:
     """The rows as an aligned text table."""
     header = ("benchmark", "ours", "MuJoCo", "unit", "ratio", "note")
     lines = [
-        (r.name, f"{r.ours:,.0f}", f"{r.mujoco:,.0f}", r.unit, f"{r.ratio:.1f}x", r.note)
+        (r.name, f"{r.ours:,.0f}", f"{r.mujoco:,.0f}", r.unit, f"{r.ratio:.3g}x", r.note)
         for r in rows
     ]
     width = [max(len(x[k]) for x in (header, *lines)) for k in range(len(header))]
@@ -166,5 +318,8 @@ def run_benchmarks(quick: bool = False) -> list[BenchRow]:
     for bench in BENCHMARKS:
         rows += bench(quick)
     print(format_rows(rows))
-    print("ratio = ours / MuJoCo per sample, measured in this run (higher: ours is faster)")
+    print(
+        "ratio = ours / MuJoCo per sample or per step, measured in this run (higher: ours is "
+        "faster); a closed loop's cost is 1 / ratio times the bare physics"
+    )
     return rows

@@ -162,6 +162,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ValueError, FileNotFoundError, PermissionError, IsADirectoryError) as e:
         print(f"biped-mj: error: {e}", file=sys.stderr)
         return 2
+    except RuntimeError as e:  # a MuJoCo instability (rollout.SimulationError) and the like
+        print(f"biped-mj: error: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("biped-mj: interrupted", file=sys.stderr)
         return 130

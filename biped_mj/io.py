@@ -22,6 +22,8 @@ def check_writable_dir(out: str | os.PathLike[str]) -> Path:
     parent = path if path.exists() else path.parent
     while not parent.exists():
         parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"--out {str(path)!r} is not writable ({parent} is not a directory)")
     if not os.access(parent, os.W_OK):
         raise ValueError(f"--out {str(path)!r} is not writable (no write permission on {parent})")
     return path

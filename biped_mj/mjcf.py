@@ -73,8 +73,8 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
         <body name="shank_{side}" pos="{shank_pos}">
           {_inertial(-(s.l - s.a), s.m, s.inertia)}
           {knee_joint}
-          <geom name="shank_{side}" class="limb" material="{color}" size="0.045"
-                fromto="0 0 {_f(-0.02 if robot == 'I' else 0.0)} 0 0 {_f(-s.l)}"/>
+          <geom name="shank_{side}" class="limb" material="{color}" size="0.04"
+                fromto="0 0 {_f(-0.02 if robot == 'I' else 0.0)} 0 0 {_f(-(s.l - 0.05))}"/>
           <body name="foot_{side}" pos="0 0 {_f(-s.l)}">
             {_inertial(-(f.l - f.a), f.m, f.inertia)}
             <joint name="ankle_{side}" class="ankle"/>

@@ -60,6 +60,14 @@ class Bounds:
     torso: tuple[float, float] = (-0.35, 0.10)  # rad, q7 (negative leans forward)
     ankle_below_hip: float = 0.3  # m, swing ankle at least this far below the hip
     torque_fraction: float = 0.8  # joint torques within this fraction of the actuator limits
+    # swing-leg retraction (ground-speed matching): in the last ``retraction_window`` before
+    # touchdown the swing toe's speed relative to the ground stays below
+    # v0 + slope (T - t), so an early or late touchdown lands softly too (Seyfarth, Geyer and
+    # Herr, "Swing-leg retraction: a simple control model for stable running", J Exp Biol
+    # 206, 2003)
+    retraction_window: float = 0.06  # s
+    retraction_v0: float = 0.03  # m/s
+    retraction_slope: float = 6.0  # m/s per s before touchdown
 
 
 @dataclass(frozen=True)
@@ -100,6 +108,10 @@ class GaitProblem:
         self.stance = self.shooter.phase == 0
         self.mid_swing = (t > 0.2 * t[-1]) & (t < 0.75 * t[-1])
         self.effort_idx = np.arange(0, len(t), 4)
+        late = t > t[-1] - self.bounds.retraction_window
+        self.late = late
+        bd = self.bounds
+        self.v_toe_max = bd.retraction_v0 + bd.retraction_slope * (t[-1] - t[late])
         scale = np.full(8, self.weights.torque)
         if self.robot == "II":
             scale[[1, 4]] = self.weights.force_knee
@@ -151,12 +163,16 @@ class GaitProblem:
         ankle_s = pts["ankle_s"][:, 1].reshape(bsz, n_t)
         ankle_w = pts["ankle_w"][:, 1].reshape(bsz, n_t)
         joints = m.joint_angles(q).reshape(bsz, n_t, 8)
+        _, v_toe, _ = m.point("toe_w", q, qd)
+        v_toe = v_toe.reshape(bsz, n_t, 2)[:, self.late]
         ineq = [
             relu(-fn),
             10.0 * relu(np.abs(ft) - bd.mu * fn),  # weighted: matters where F_n is small
             relu(bd.clearance - toe_w[:, self.mid_swing]),
             relu(-toe_w[:, :-1]),
             relu(-toe_s[:, ~st]),
+            relu(np.abs(v_toe[..., 0]) - self.v_toe_max),
+            relu(np.abs(v_toe[..., 1]) - self.v_toe_max),
             relu(bd.ankle_height - ankle_s[:, st]),
             relu(bd.ankle_height - ankle_w),
             relu(bd.ankle_below_hip - (pts["hip"][:, 1].reshape(bsz, n_t) - ankle_w)),

@@ -12,11 +12,9 @@ than a toe, or the hip below ``FALL_HIP_HEIGHT``. A MuJoCo instability (NaN, a w
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -192,14 +190,17 @@ class ClosedLoop:
     def step(self) -> bool:
         """One physics step; False (nothing stepped) once the robot has fallen."""
         m, d = self.m, self.d
+        # contact sensors of the previous step (acceleration stage, so one step old)
+        toe_force = np.array([d.sensordata[a + 2] for a in self.grf_adr])
         mujoco.mj_step1(m, d)
         touch = self._touch()
+        toe_force[~touch] = 0.0
         if not self.fell and d.qpos[1] < FALL_HIP_HEIGHT:
             self.fell, self.reason = True, f"hip below {FALL_HIP_HEIGHT} m"
         if self.fell:
             return False
         self.t, self.qpos, self.qvel = d.time, d.qpos.copy(), d.qvel.copy()
-        self.ctrl = self.ctl.control(d.time, d.qpos, d.qvel, touch)
+        self.ctrl = self.ctl.control(d.time, d.qpos, d.qvel, toe_force)
         d.ctrl[:] = self.ctrl
         d.xfrc_applied[self.torso, 0] = self.force[0]
         d.xfrc_applied[self.torso, 2] = self.force[1]
@@ -317,12 +318,9 @@ def run_cli(
     p = parse_push(push)
     check_writable_dir(out)
     if video is not None:
-        vpath = Path(video)
-        if vpath.suffix.lower() != ".mp4":
-            raise ValueError(f"--video {video!r} must be a path ending in .mp4")
-        parent = vpath.parent if str(vpath.parent) else Path(".")
-        if not parent.is_dir() or not os.access(parent, os.W_OK):
-            raise ValueError(f"--video {video!r} is not writable (directory {parent})")
+        from biped_mj.render import check_video_path
+
+        check_video_path(video)
     load_trajectory(gait, robot)  # validates the gait before any work
     ro = simulate(robot, gait, strides, p, seed)
     ro.summary.update(rollout_summary(ro))

@@ -59,3 +59,32 @@ def computed_torque(
     gf = model.generalized_forces(q, qd, qdd, "flight")
     tau, _ = model.joint_torques(gf[:, 2:])
     return tau, qdd, gf[:, :2]
+
+
+def output_computed_torque(
+    model: Biped, q: Array, qd: Array, outputs: Array, ydd: Array, flight: bool
+) -> tuple[Array, Array]:
+    """Joint torques (8,) that give the outputs y = outputs @ q[2:] (8 linear combinations
+    of q1..q9) the accelerations ``ydd`` (8,), for one sample; also the resulting qdd (11,).
+
+    The unknown qdd (11) solves, stacked: outputs qdd[2:] = ydd (8 rows); the passive rows
+    E^T (M qdd + h) = 0 (stance: the toe, flight: base and toe); in stance qdd[:2] = 0. With
+    outputs = the joint matrix this is ``computed_torque``; other choices (an absolute torso
+    or leg angle as an output) let a tracker hold what the joints alone cannot.
+    """
+    q = np.asarray(q, dtype=float)[None]
+    qd = np.asarray(qd, dtype=float)[None]
+    mm = model.mass_matrix(q, "flight")[0]
+    h = model.generalized_forces(q, qd, np.zeros_like(q), "flight")[0]
+    e = passive_directions(model, flight)
+    rows = [np.hstack([np.zeros((8, 2)), outputs]), e @ mm]
+    rhs = [ydd, -e @ h]
+    if not flight:
+        base = np.zeros((2, N_COORD))
+        base[0, 0] = base[1, 1] = 1.0
+        rows.append(base)
+        rhs.append(np.zeros(2))
+    qdd = np.linalg.solve(np.vstack(rows), np.concatenate(rhs))
+    gen = mm @ qdd + h
+    tau, _ = model.joint_torques(gen[None, 2:])
+    return tau[0], qdd

@@ -1,31 +1,40 @@
 """PD plus computed torque tracking of a running gait, with hybrid-zero-dynamics phasing.
 
 Model: the paper's analytic model (``biped_mj.model``), not MuJoCo's mass matrix. It equals
-MuJoCo's rigid-body dynamics to round-off (tests), and in its paper coordinates the one thing
-an actuator cannot do, turn the body about the toe (stance) or move the COM and the angular
-momentum (flight), is a row of the equations: ``biped_mj.underactuated.computed_torque`` solves
-for the joint torques that give the commanded joint accelerations while the passive coordinates
-follow physics. MuJoCo's own mass matrix would need the contact's constraint Jacobian as well.
+MuJoCo's rigid-body dynamics to round-off (tests), and in its paper coordinates what no actuator
+can do (turn the body about the toe in stance; move the COM or change the angular momentum in
+flight) is a row of the equations: ``biped_mj.underactuated.output_computed_torque`` solves for
+the joint torques that give the commanded output accelerations while the passive coordinates
+follow physics. With MuJoCo's own mass matrix the contact's constraint Jacobian and force would
+have to be carried as well.
 
 Method:
-- Outputs are the 8 relative joint coordinates theta; the commanded acceleration is
-  theta_dd_ref + Kd (theta_d_ref - theta_d) + Kp (theta_ref - theta), a critically damped
-  second-order error with natural frequency ``omega``.
+- Outputs (8 linear combinations of q1..q9) differ by phase, in the manner of RABBIT and MABEL:
+  in stance the relative joints except the stance hip, whose place is taken by the torso's
+  absolute angle q7 (so the torso is held upright and the stance leg's rotation about the toe
+  is the passive coordinate); in flight the relative joints except the swing hip, replaced by
+  the swing thigh's (Robot II: leg's) absolute angle q4, so the landing leg is placed in the
+  world frame whatever the body's pitch.
+- Commanded output acceleration: y_dd_ref + Kd (y_d_ref - y_d) + Kp (y_ref - y), a critically
+  damped error with natural frequency ``omega``.
 - In stance the reference is indexed not by the clock but by the phase variable psi, the angle
   of the toe -> hip line (hybrid zero dynamics: Westervelt, Grizzle and Koditschek, IEEE TAC
   2003; for running Chevallereau, Westervelt and Grizzle, IJRR 2005), so the controller never
-  fights the passive rotation about the toe. In flight the reference runs on the clock from
-  lift-off (the motion is ballistic whatever the joints do).
-- Phases switch on events: lift-off when the stance phase variable reaches the end of stance,
-  touchdown when the swing toe's contact appears (contact sensing, not the clock). Legs are
-  relabelled at each touchdown.
-- Stride-to-stride stabilisation, in the spirit of Raibert's foot placement (Raibert, "Legged
-  robots that balance", MIT Press 1986): during each flight the swing hip's touchdown angle is
-  shifted in proportion to the error of the forward COM velocity at lift-off, blended in with a
-  smoothstep, and the swing knee likewise with the vertical velocity error.
+  fights the passive rotation about the toe. In flight it runs on the clock from lift-off.
+- Events: lift-off when psi reaches the end of stance; touchdown when the swing toe's contact
+  sensor carries ``touchdown_force`` (contact sensing, not the clock). Legs are relabelled at
+  each touchdown, and the stance reference is entered through a cubic blend from the measured
+  output error (no step in the commanded motion).
+- Stride-to-stride stabilisation in the spirit of Raibert's foot placement (Raibert, "Legged
+  robots that balance", MIT Press 1986): during each flight the swing leg's touchdown angle is
+  shifted in proportion to the forward COM velocity error at lift-off.
+- The designed landing is tangential (toe at rest on arrival), so millimetres of height error
+  would move touchdown by tens of ms: the swing toe is held ``lift`` above its reference through
+  the flight and reaches ``reach`` below it at the nominal touchdown time.
 
-Torques are clipped to the actuator limits of ``biped_mj.params.Actuation`` (the MJCF's
-ctrlrange).
+The toe counts as pinned only in stance and while its contact force holds; otherwise the
+computed torque uses the flight model (no ground force). Torques are clipped to the actuator
+limits (the MJCF's ctrlrange, from ``biped_mj.params.Actuation``).
 """
 
 from __future__ import annotations
@@ -38,22 +47,36 @@ from numpy.typing import NDArray
 from biped_mj.bridge import Bridge
 from biped_mj.model import Biped
 from biped_mj.reference import StrideTable, hip_angle
-from biped_mj.underactuated import computed_torque
+from biped_mj.underactuated import output_computed_torque
 
 Array = NDArray[np.float64]
 
 STANCE, FLIGHT = 0, 1
+HIP_S, HIP_W, KNEE_W = 2, 3, 4  # rows of model.JOINT_NAMES
 
 
 @dataclass(frozen=True)
 class TrackerGains:
-    """Gains of the tracker (documented in the README)."""
+    """Gains of the tracker."""
 
-    omega: float = 30.0  # rad/s, natural frequency of the joint error dynamics
+    omega: float = 30.0  # rad/s, natural frequency of the output error dynamics
     zeta: float = 1.0  # damping ratio
-    k_speed: float = 0.15  # rad of swing-hip touchdown angle per m/s of forward speed error
-    k_height: float = 0.0  # rad (or m) of swing-knee change per m/s of vertical speed error
-    liftoff_margin: float = 0.0  # s, lift off this early in stance time tau
+    k_speed: float = 0.15  # rad of swing-leg touchdown angle per m/s of forward speed error
+    lift: float = 0.004  # m, swing toe held this much above its reference during flight
+    reach: float = 0.004  # m, and this much below it at the nominal touchdown
+    reach_time: float = 0.02  # s, over which the toe goes from lifted to reaching
+    blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
+    touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
+    pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
+
+
+def _smooth(x: float) -> tuple[float, float, float]:
+    """Smoothstep 3x^2 - 2x^3 on [0, 1] (clamped) and its first two derivatives."""
+    if x <= 0.0:
+        return 0.0, 0.0, 0.0
+    if x >= 1.0:
+        return 1.0, 0.0, 0.0
+    return 3 * x**2 - 2 * x**3, 6 * x - 6 * x**2, 6 - 12 * x
 
 
 class RunningTracker:
@@ -69,9 +92,31 @@ class RunningTracker:
         self.limits = np.asarray(limits, dtype=float)  # (8,) MuJoCo actuator order
         self.kp = self.gains.omega**2
         self.kd = 2.0 * self.gains.zeta * self.gains.omega
+        a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
+        self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
+        self.outputs[STANCE][HIP_S] = 0.0
+        self.outputs[STANCE][HIP_S, 6] = -1.0  # torso: -q7 (MuJoCo's pitch sign)
+        self.outputs[FLIGHT][HIP_W] = 0.0
+        self.outputs[FLIGHT][HIP_W, 3] = -1.0  # swing thigh / leg: -q4
+        # reference outputs on the table's grid, and their tau-derivatives
+        self.y_ref = {
+            ph: tuple(x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd))
+            for ph, h in self.outputs.items()
+        }
         _, cv, _ = model.whole_body(table.q, table.qd)
         self.v_liftoff_ref = cv[int(round(table.stance / table.dtau))]  # (2,) m/s
+        self.reach_dir = self._reach_direction()
         self.reset()
+
+    def _reach_direction(self) -> Array:
+        """Output change (8,) that lowers the swing toe by 1 m at the landing pose, through the
+        swing knee alone (first order; Robot I knee angle, Robot II slide)."""
+        q = self.table.q[-1:]
+        dy_dq = self.model.point_jacobian("toe_w", q)[0, 1, 2:]  # d y_toe / d q1..q9
+        dy = dy_dq @ np.linalg.inv(self.model.joint_matrix)[:, 1:]  # per joint
+        out = np.zeros(8)
+        out[KNEE_W] = -1.0 / dy[KNEE_W]
+        return out
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
         """Start in stance on leg ``support`` (0 left, 1 right) at time ``t``."""
@@ -79,74 +124,125 @@ class RunningTracker:
         self.support = support
         self.stride = 0
         self.t_liftoff = t
-        self.tau = 0.0
+        self.t_touchdown = t
+        self.tau, self.tau_rate = 0.0, 1.0
         self.correction = np.zeros(8)
+        self.blend: tuple[Array, Array, float] | None = None
+        self.blend_pending = False
+        self.liftoff_velocity_error = np.zeros(2)
         self.reference_mj = np.zeros(8)  # last joint reference, MuJoCo joint order
         self.events: list[tuple[str, float]] = [("touchdown", t)]
 
     # --------------------------------------------------------------------- events
-    def _update_phase(self, t: float, q: Array, qd: Array, touch: Array) -> None:
-        if self.phase == STANCE:
-            if self.tau >= self.table.stance - self.gains.liftoff_margin:
-                self.phase = FLIGHT
-                self.t_liftoff = t
-                _, cv, _ = self.model.whole_body(q, qd)
-                err = cv[0] - self.v_liftoff_ref
-                self.correction = np.zeros(8)
-                self.correction[3] = -self.gains.k_speed * err[0]  # swing hip (q7 - q4)
-                self.correction[4] = self.gains.k_height * err[1]
-                self.events.append(("liftoff", t))
-        elif touch[1 - self.support] and t - self.t_liftoff > 0.25 * (
-            self.table.stride - self.table.stance
-        ):
-            self.phase = STANCE
-            self.support = 1 - self.support
-            self.stride += 1
-            self.tau = 0.0
-            self.correction = np.zeros(8)
-            self.events.append(("touchdown", t))
+    def _liftoff(self, t: float, q: Array, qd: Array) -> None:
+        self.phase = FLIGHT
+        self.t_liftoff = t
+        _, cv, _ = self.model.whole_body(q, qd)
+        err = cv[0] - self.v_liftoff_ref
+        self.correction = np.zeros(8)
+        self.correction[HIP_W] = -self.gains.k_speed * err[0]  # -q4: too fast, foot forward
+        self.liftoff_velocity_error = err
+        self.events.append(("liftoff", t))
 
-    def paper_state(self, qpos: Array, qvel: Array) -> tuple[Array, Array]:
-        """Paper q, qd (11,) of the current labelling (stance: toe rates set to zero)."""
+    def _touchdown(self, t: float) -> None:
+        self.phase = STANCE
+        self.support = 1 - self.support
+        self.stride += 1
+        self.correction = np.zeros(8)
+        self.t_touchdown = t
+        self.blend_pending = True
+        self.events.append(("touchdown", t))
+
+    def paper_state(self, qpos: Array, qvel: Array, pinned: bool) -> tuple[Array, Array]:
+        """Paper q, qd (11,) of the current labelling (toe rates set to zero when pinned)."""
         q, qd, _ = self.bridge.from_mujoco(qpos, qvel, None, self.support)
         q, qd = q[0], qd[0]
-        if self.phase == STANCE:
+        if pinned:
             qd = qd.copy()
             qd[:2] = 0.0
         return q, qd
 
-    def control(self, t: float, qpos: Array, qvel: Array, touch: Array) -> Array:
+    def _stance_tau(self, q: Array, qd: Array) -> tuple[float, float]:
+        psi, psid = hip_angle(self.model, q, qd)
+        tau = self.table.tau_of_psi(float(psi[0]))
+        return tau, float(psid[0]) / self.table.dpsi_dtau(tau)
+
+    # ------------------------------------------------------------------ reference
+    def _reference(self, t: float) -> tuple[Array, Array, Array]:
+        """Output reference of the current phase and its first two time derivatives."""
+        tab, g = self.table, self.gains
+        y, y1, y2 = self.y_ref[self.phase]
+        x = min(max(self.tau, 0.0), tab.stride) / tab.dtau
+        i = min(int(x), len(y) - 2)
+        f = x - i
+        rate = 0.0 if self.tau >= tab.stride else self.tau_rate  # late: hold the landing pose
+        ref = y[i] + f * (y[i + 1] - y[i])
+        ref_d = (y1[i] + f * (y1[i + 1] - y1[i])) * rate
+        ref_dd = (y2[i] + f * (y2[i + 1] - y2[i])) * rate**2
+        if self.phase == FLIGHT:
+            tf = tab.stride - tab.stance
+            for amp, t0, dur in (
+                (self.correction, tab.stance, tf),
+                (-g.lift * self.reach_dir, tab.stance, 0.4 * tf),
+                ((g.lift + g.reach) * self.reach_dir, tab.stride - g.reach_time, g.reach_time),
+            ):
+                s0, s1, s2 = _smooth((self.tau - t0) / dur)
+                ref = ref + amp * s0
+                ref_d = ref_d + amp * s1 / dur
+                ref_dd = ref_dd + amp * s2 / dur**2
+        if self.blend is not None:
+            # cubic Hermite from the measured output error at touchdown to zero
+            e0, e1, tb = self.blend
+            x = (t - self.t_touchdown) / tb
+            if x >= 1.0:
+                self.blend = None
+            else:
+                ref = ref + e0 * (1 - 3 * x**2 + 2 * x**3) + e1 * tb * (x - 2 * x**2 + x**3)
+                ref_d = ref_d + (e0 * (-6 * x + 6 * x**2) + e1 * tb * (1 - 4 * x + 3 * x**2)) / tb
+                ref_dd = ref_dd + (e0 * (-6 + 12 * x) + e1 * tb * (-4 + 6 * x)) / tb**2
+        return ref, ref_d, ref_dd
+
+    # -------------------------------------------------------------------- control
+    def control(self, t: float, qpos: Array, qvel: Array, toe_force: Array) -> Array:
         """Actuator commands (8,) in MuJoCo actuator order for the state at time ``t``.
 
-        ``touch`` (2,) bool: contact of the left and right toe with the floor.
+        ``toe_force`` (2,): normal force of the floor on the left and right toe (N), from the
+        contact sensors.
         """
-        q, qd = self.paper_state(qpos, qvel)
-        tab = self.table
+        tab, g = self.table, self.gains
+        q, qd = self.paper_state(qpos, qvel, self.phase == STANCE)
         if self.phase == STANCE:
-            psi, psid = hip_angle(self.model, q, qd)
-            self.tau = tab.tau_of_psi(float(psi[0]))
-            tau_rate = float(psid[0]) / tab.dpsi_dtau(self.tau)
-        else:
-            self.tau = tab.stance + (t - self.t_liftoff)
-            tau_rate = 1.0
-        self._update_phase(t, q, qd, touch)
-        if self.phase == FLIGHT and self.tau < tab.stance:
-            self.tau, tau_rate = tab.stance, 1.0
-        q, qd = self.paper_state(qpos, qvel)
-        ref, ref_d, ref_dd = tab.lookup(self.tau)
+            self.tau, self.tau_rate = self._stance_tau(q, qd)
+            if self.tau >= tab.stance:
+                self._liftoff(t, q, qd)
         if self.phase == FLIGHT:
-            s = min(max((self.tau - tab.stance) / (tab.stride - tab.stance), 0.0), 1.0)
-            ref = ref + self.correction * (3 * s**2 - 2 * s**3)
-        if self.tau > tab.stride:  # late touchdown: hold the landing pose
-            ref_d, ref_dd, tau_rate = np.zeros(8), np.zeros(8), 0.0
-        theta = self.model.joint_angles(q)[0]
-        theta_d = qd[2:] @ self.model.joint_matrix[1:].T
-        cmd = (
-            ref_dd * tau_rate**2
-            + self.kd * (ref_d * tau_rate - theta_d)
-            + self.kp * (ref - theta)
-        )
-        tau, _, _ = computed_torque(self.model, q, qd, cmd, self.phase == FLIGHT)
-        both = self.bridge.joints_to_mujoco(np.vstack([tau[0], ref]), self.support)
+            self.tau, self.tau_rate = max(tab.stance + (t - self.t_liftoff), tab.stance), 1.0
+            late_enough = t - self.t_liftoff > 0.25 * (tab.stride - tab.stance)
+            if late_enough and toe_force[1 - self.support] > g.touchdown_force:
+                self._touchdown(t)
+                q, qd = self.paper_state(qpos, qvel, True)
+                self.tau, self.tau_rate = self._stance_tau(q, qd)
+        pinned = self.phase == STANCE and toe_force[self.support] > g.pinned_force
+        q, qd = self.paper_state(qpos, qvel, pinned)
+        h = self.outputs[self.phase]
+        y, y_d = h @ q[2:], h @ qd[2:]
+        if self.blend_pending:
+            self.blend_pending, self.blend = False, None
+            r, r1, _ = self._reference(t)
+            self.blend = (y - r, y_d - r1, g.blend_time)
+        ref, ref_d, ref_dd = self._reference(t)
+        cmd = ref_dd + self.kd * (ref_d - y_d) + self.kp * (ref - y)
+        tau, _ = output_computed_torque(self.model, q, qd, h, cmd, flight=not pinned)
+        # the joint reference for logging: the output error mapped back to joints
+        joints_ref = self.model.joint_matrix[1:] @ q[2:] + self._output_to_joint(h, ref - y)
+        both = self.bridge.joints_to_mujoco(np.vstack([tau, joints_ref]), self.support)
         ctrl, self.reference_mj = both[0], both[1]
         return np.clip(ctrl, -self.limits, self.limits)
+
+    def _output_to_joint(self, h: Array, dy: Array) -> Array:
+        """Joint-space change (8,) that makes a small output error ``dy`` with the passive
+        rotation held (for logging the tracking error in joint terms)."""
+        a = self.model.joint_matrix  # [toe; joints] = a @ q[2:]
+        # q[2:] change: outputs change by dy, the toe rotation by nothing
+        dq = np.linalg.solve(np.vstack([a[:1], h]), np.r_[0.0, dy])
+        return a[1:] @ dq

@@ -74,8 +74,8 @@
         <body name="shank_l" pos="0 0 -0.441">
           <inertial pos="0 0 -0.1926" mass="3.0225" diaginertia="0.054 0.054 0.0054"/>
           <joint name="knee_l" class="knee" range="0 2.6"/>
-          <geom name="shank_l" class="limb" material="leg_near" size="0.045"
-                fromto="0 0 -0.02 0 0 -0.4428"/>
+          <geom name="shank_l" class="limb" material="leg_near" size="0.04"
+                fromto="0 0 -0.02 0 0 -0.3928"/>
           <body name="foot_l" pos="0 0 -0.4428">
             <inertial pos="0 0 -0.1116" mass="0.9425" diaginertia="0.0106 0.0106 0.00106"/>
             <joint name="ankle_l" class="ankle"/>
@@ -95,8 +95,8 @@
         <body name="shank_r" pos="0 0 -0.441">
           <inertial pos="0 0 -0.1926" mass="3.0225" diaginertia="0.054 0.054 0.0054"/>
           <joint name="knee_r" class="knee" range="0 2.6"/>
-          <geom name="shank_r" class="limb" material="leg_far" size="0.045"
-                fromto="0 0 -0.02 0 0 -0.4428"/>
+          <geom name="shank_r" class="limb" material="leg_far" size="0.04"
+                fromto="0 0 -0.02 0 0 -0.3928"/>
           <body name="foot_r" pos="0 0 -0.4428">
             <inertial pos="0 0 -0.1116" mass="0.9425" diaginertia="0.0106 0.0106 0.00106"/>
             <joint name="ankle_r" class="ankle"/>

@@ -7,6 +7,10 @@ cross-checks exercise every term; the physics does not care whether a state is a
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
+
 from collections.abc import Callable
 
 import mujoco

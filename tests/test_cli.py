@@ -153,11 +153,6 @@ def test_out_is_an_existing_file(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 @pytest.mark.usefixtures("no_simulation")
-@pytest.mark.xfail(
-    strict=True,
-    reason="biped_mj.io.check_writable_dir accepts a path below a regular file (its nearest "
-    "existing ancestor is a file, which is 'writable'), so the run goes on to simulate",
-)
 def test_out_below_a_regular_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "file").write_text("keep me\n")
     out = tmp_path / "file" / "out"
@@ -197,11 +192,6 @@ def test_bad_video_path(video: str, tmp_path: Path, capsys: pytest.CaptureFixtur
 
 
 @pytest.mark.usefixtures("no_simulation")
-@pytest.mark.xfail(
-    strict=True,
-    reason="biped_mj.rollout.run_cli checks only the video's suffix and directory, not that "
-    "the path is not itself a directory (biped_mj.render.check_video_path does)",
-)
 def test_video_path_is_a_directory(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "run.mp4").mkdir()
     path = str(tmp_path / "run.mp4")

@@ -15,9 +15,9 @@ body weight (at touchdown and lift-off both forces go to zero together and their
 from __future__ import annotations
 
 import numpy as np
+import paper_reference as ref
 import pytest
 
-import paper_reference as ref
 from biped_mj.gait import load_trajectory
 from biped_mj.model import Biped, col
 from biped_mj.optimize import GaitProblem, optimize_gait, starting_knots
