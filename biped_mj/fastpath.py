@@ -85,7 +85,9 @@ class FastPath:
     """Per-sample paper state, phase variable, joint state and computed torque of ``model``.
 
     Arrays have no sample axis: q, qd (11,) paper coordinates ``[x_b, y_b, q1..q9]``, qpos,
-    qvel (11,) MuJoCo coordinates (``bridge`` module), joint vectors (8,).
+    qvel (11,) MuJoCo coordinates (``bridge`` module), joint vectors (8,). ``support`` is 0
+    (left leg is links 1-3) or 1 (right). Inputs are not validated beyond that: this is the
+    per-step path, fed by the closed loop's own state.
     """
 
     def __init__(self, model: Biped) -> None:
@@ -190,7 +192,10 @@ class FastPath:
     ) -> tuple[Array, Array]:
         """Paper q, qd (11,) from MuJoCo qpos, qvel (11,) with leg ``support`` (0 left, 1 right)
         as links 1-3: ``Bridge.from_mujoco``; ``stance`` zeroes the toe rates qd[:2]."""
-        b_inv = self._b_inv[support]
+        try:
+            b_inv = self._b_inv[support]
+        except KeyError:
+            raise ValueError(f"support must be 0 (left) or 1 (right), got {support!r}") from None
         q = np.empty(N_COORD)
         qd = np.empty(N_COORD)
         q[2:] = b_inv @ qpos[2:]
@@ -218,7 +223,11 @@ class FastPath:
 
     def joints_to_mujoco(self, t_joint: Array, support: int) -> Array:
         """Paper joint order (..., 8) -> MuJoCo joint order: ``Bridge.joints_to_mujoco``."""
-        return t_joint[..., self._perm[support]]
+        try:
+            perm = self._perm[support]
+        except KeyError:
+            raise ValueError(f"support must be 0 (left) or 1 (right), got {support!r}") from None
+        return t_joint[..., perm]
 
     # ---------------------------------------------------------------- dynamics
     def _dynamics(self, q: Array, qd: Array) -> Array:

@@ -1,0 +1,130 @@
+"""The single-sample fast path equals the vectorised model, bridge, phase variable, table and
+underactuated computed torque it replaces, at random states of both robots.
+
+Tolerance 1e-10 relative (to the sample's largest entry, ``rel_err``): both sides evaluate the
+same expressions in a different order (sums of ~10-30 terms, a matrix product instead of a
+term-by-term sum, the passive system eliminated by hand instead of LU), so they differ by some
+hundreds of ulps where the passive solve amplifies round-off (measured up to ~2e-13); any wrong
+term would be an O(1) difference. The table look-ups do the same arithmetic and agree to 1e-15.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_states, rel_err
+
+from biped_mj.bridge import Bridge
+from biped_mj.fastpath import FastPath, FastTable
+from biped_mj.model import N_COORD, Biped
+from biped_mj.reference import hip_angle
+from biped_mj.rollout import stride_table
+from biped_mj.underactuated import computed_torque
+
+N = 60
+TOL = 1e-10
+SUPPORTS = (0, 1)
+PHASES = ("stance", "flight")
+
+
+@pytest.fixture
+def fast(biped: Biped) -> FastPath:
+    return FastPath(biped)
+
+
+@pytest.mark.parametrize("phase", PHASES)
+@pytest.mark.parametrize("support", SUPPORTS)
+def test_paper_state_equals_bridge(fast: FastPath, support: int, phase: str) -> None:
+    bridge = Bridge(fast.model)
+    q, qd, _ = random_states(fast.model.robot, N, seed=60 + support, phase="flight")
+    qpos, qvel, _ = bridge.to_mujoco(q, qd, None, support)
+    stance = phase == "stance"
+    ref_q, ref_qd, _ = bridge.from_mujoco(qpos, qvel, None, support)
+    if stance:
+        ref_qd[:, :2] = 0.0  # the tracker's pinned toe
+    got = [fast.paper_state(qpos[i], qvel[i], support, stance) for i in range(N)]
+    assert rel_err(np.array([g[0] for g in got]), ref_q) <= TOL
+    assert rel_err(np.array([g[1] for g in got]), ref_qd) <= TOL
+
+
+def test_hip_angle_equals_reference(fast: FastPath) -> None:
+    q, qd, _ = random_states(fast.model.robot, N, seed=62)
+    psi, psid = hip_angle(fast.model, q, qd)
+    got = np.array([fast.hip_angle(q[i], qd[i]) for i in range(N)])
+    assert rel_err(got[:, :1], psi[:, None]) <= TOL
+    assert rel_err(got[:, 1:], psid[:, None]) <= TOL
+
+
+def test_joint_state_equals_model(fast: FastPath) -> None:
+    model = fast.model
+    q, qd, _ = random_states(model.robot, N, seed=63)
+    got = [fast.joint_state(q[i], qd[i]) for i in range(N)]
+    assert rel_err(np.array([g[0] for g in got]), model.joint_angles(q)) <= TOL
+    rates = qd[:, 2:] @ model.joint_matrix[1:].T
+    assert rel_err(np.array([g[1] for g in got]), rates) <= TOL
+
+
+@pytest.mark.parametrize("support", SUPPORTS)
+def test_joints_to_mujoco_equals_bridge(fast: FastPath, support: int) -> None:
+    t = np.random.default_rng(64).normal(0.0, 100.0, (N, 8))
+    ref = Bridge(fast.model).joints_to_mujoco(t, support)
+    assert np.array_equal(fast.joints_to_mujoco(t, support), ref)  # a permutation: exact
+    assert np.array_equal(fast.joints_to_mujoco(t[0], support), ref[0])
+
+
+def test_bad_support_is_a_value_error(fast: FastPath) -> None:
+    x = np.zeros(N_COORD)
+    with pytest.raises(ValueError, match="support must be 0"):
+        fast.paper_state(x, x, 2, True)
+    with pytest.raises(ValueError, match="support must be 0"):
+        fast.joints_to_mujoco(np.zeros(8), -1)
+
+
+def test_mass_matrix_and_bias_in_joint_coordinates(fast: FastPath) -> None:
+    model = fast.model
+    q, qd, _ = random_states(model.robot, N, seed=65)
+    t = np.zeros((N_COORD, N_COORD))  # q = T w, w = [x_b, y_b, toe, joints]
+    t[:2, :2] = np.eye(2)
+    t[2:, 2:] = np.linalg.inv(model.joint_matrix)
+    m_ref = t.T @ model.mass_matrix(q, "flight") @ t
+    h_ref = model.generalized_forces(q, qd, np.zeros_like(q), "flight") @ t
+    got = [fast.dynamics_w(q[i], qd[i]) for i in range(N)]
+    assert rel_err(np.array([g[0] for g in got]), m_ref) <= TOL
+    assert rel_err(np.array([g[1] for g in got]), h_ref) <= TOL
+
+
+@pytest.mark.parametrize("phase", PHASES)
+def test_computed_torque_equals_underactuated(fast: FastPath, phase: str) -> None:
+    model = fast.model
+    q, qd, _ = random_states(model.robot, N, seed=66, phase=phase)
+    theta_dd = np.random.default_rng(67).normal(0.0, 30.0, (N, 8))  # rad/s^2 (m/s^2 slides)
+    flight = phase == "flight"
+    tau_ref, qdd_ref, force_ref = computed_torque(model, q, qd, theta_dd, flight)
+    got = [fast.computed_torque_full(q[i], qd[i], theta_dd[i], flight) for i in range(N)]
+    tau = np.array([g[0] for g in got])
+    assert rel_err(tau, tau_ref) <= TOL
+    assert rel_err(np.array([g[1] for g in got]), qdd_ref) <= TOL
+    # the base force: the ground force in stance; in flight it is zero by construction, so
+    # compare it on the scale of the body weight rather than relative to itself
+    weight = model.total_mass * model.params.g
+    force = np.array([g[2] for g in got])
+    if flight:
+        assert np.abs(force).max() <= TOL * weight
+    else:
+        assert rel_err(force, force_ref) <= TOL
+    only_tau = np.array([fast.computed_torque(q[i], qd[i], theta_dd[i], flight) for i in range(N)])
+    assert np.array_equal(only_tau, tau)
+
+
+def test_table_lookups_equal_stride_table(robot: str) -> None:
+    table = stride_table(robot, "paper")
+    fast = FastTable(table)
+    rng = np.random.default_rng(68)
+    for tau in np.concatenate([rng.uniform(-0.05, table.stride + 0.05, 50), [0.0, table.stride]]):
+        for a, b in zip(fast.lookup(float(tau)), table.lookup(float(tau)), strict=True):
+            assert np.allclose(a, b, rtol=1e-15, atol=0.0)
+        assert fast.dpsi_dtau(float(tau)) == pytest.approx(table.dpsi_dtau(float(tau)), 1e-15)
+    k = int(round(table.stance / table.dtau))
+    lo, hi = table.psi[k], table.psi[0]  # psi decreases through stance
+    for psi in np.concatenate([rng.uniform(lo - 0.05, hi + 0.05, 50), [lo, hi]]):
+        assert fast.tau_of_psi(float(psi)) == pytest.approx(table.tau_of_psi(float(psi)), 1e-15)
