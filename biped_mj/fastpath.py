@@ -73,7 +73,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.bridge import Bridge, joint_permutation
-from biped_mj.model import N_COORD, Biped
+from biped_mj.model import N_COORD, Biped, _TermSet
 from biped_mj.reference import StrideTable
 
 Array = NDArray[np.float64]
@@ -165,8 +165,11 @@ class FastPath:
         if not np.shares_memory(self._x_top, self._x):
             raise RuntimeError("X buffer view expected")
         self._x_w = self._x[:, :N_COORD]
-        self._ext = np.ones(N_COORD - _N_JOINT_W + 1)  # [theta_dd, 1]
+        self._cf = np.ascontiguousarray(t[2:, 2:])  # q[2:] = C [theta_toe, theta]
         self._w_ext = np.ones(N_COORD + 1)  # [wdd, 1]
+        self._outputs: dict[bytes, tuple[Array, Array, Array]] = {}
+        self._output_joint: dict[bytes, Array] = {}
+        self._joint_outputs = np.ascontiguousarray(model.joint_matrix[1:])
 
     # ------------------------------------------------------------------- state
     def _hip_rel(self, q: list[float], qd: list[float] | None) -> tuple[float, ...]:
@@ -252,27 +255,59 @@ class FastPath:
         r = self._dynamics(q, qd)
         return r[:, :N_COORD], r[:, N_COORD]
 
+    def _output_basis(self, outputs: Array) -> tuple[Array, Array, Array]:
+        """For outputs y = H q[2:] (H (8, 9)), cached per H: P (9, 8) and n (9,) such that
+        every w[2:] with y_dd = G w[2:] (G = H C) is P y_dd + z n (a right inverse and the
+        null vector of G), and a work array [[0, 0, P y_dd, 1], [0, 0, n, 0]]^T (12, 2)."""
+        key = outputs.tobytes()
+        got = self._outputs.get(key)
+        if got is None:
+            h = np.asarray(outputs, dtype=float)
+            if h.shape != (8, 9):
+                raise ValueError(f"outputs must be an (8, 9) matrix of q1..q9, got {h.shape}")
+            u, sv, vt = np.linalg.svd(h @ self._cf)
+            if sv[-1] <= 1e-9 * sv[0]:
+                raise ValueError("outputs must be 8 independent combinations of q1..q9")
+            pair = np.zeros((N_COORD + 1, 2))
+            pair[N_COORD, 0] = 1.0
+            pair[2:N_COORD, 1] = vt[8]
+            got = (np.ascontiguousarray((vt[:8].T / sv) @ u.T), np.ascontiguousarray(vt[8]), pair)
+            self._outputs[key] = got
+        return got
+
     def _solve(
-        self, q: Array, qd: Array, theta_dd: Array, flight: bool
+        self, q: Array, qd: Array, outputs: Array, ydd: Array, flight: bool
     ) -> tuple[Array, Array]:
-        """wdd (11,) with the passive rows satisfied, and M_w wdd + h_w (11,)."""
+        """wdd (11,) giving the outputs the accelerations ``ydd`` with the passive rows
+        satisfied (stance: base fixed), and the generalized forces M_w wdd + h_w (11,)."""
+        p_mat, n_vec, pair = self._output_basis(outputs)
         rm = self._dynamics(q, qd)
-        ext = self._ext
-        ext[:-1] = theta_dd
-        r0, r1, r2 = (rm[:_N_JOINT_W, _N_JOINT_W:] @ ext).tolist()
-        (m00, _, b0), (_, m11, b1), (_, _, m22) = rm[:3, :3].tolist()
+        u0 = p_mat @ ydd
+        pair[2:N_COORD, 0] = u0
+        # the passive rows at base acc 0 and z = 0 (r), and per unit z (s)
+        (r0, s0), (r1, s1), (r2, s2) = (rm[:_N_JOINT_W] @ pair).tolist()
         w = self._w_ext
-        w[_N_JOINT_W:-1] = theta_dd
         if flight:
-            # rows 0, 1 (m00 = m11 = total mass, m01 = 0): base acc = -(r_b + b z_toe) / m
-            z = (-r2 + b0 * r0 / m00 + b1 * r1 / m11) / (m22 - b0 * b0 / m00 - b1 * b1 / m11)
-            w[0] = -(r0 + b0 * z) / m00
-            w[1] = -(r1 + b1 * z) / m11
+            # rows 0, 1: M_w is the total mass on the base, 0 across (m01), and by symmetry
+            # b = M_w[2, :2]; so base = -(r + s z) / m and row 2 gives z
+            (m00, _, b0), (_, m11, b1) = rm[:2, :3].tolist()
+            z = (-r2 + b0 * r0 / m00 + b1 * r1 / m11) / (s2 - b0 * s0 / m00 - b1 * s1 / m11)
+            w[0] = -(r0 + s0 * z) / m00
+            w[1] = -(r1 + s1 * z) / m11
         else:
-            z = -r2 / m22
+            z = -r2 / s2
             w[0] = w[1] = 0.0
-        w[2] = z
-        return w[:-1].copy(), rm @ w
+        w[2:N_COORD] = u0 + z * n_vec
+        return w[:N_COORD].copy(), rm @ w
+
+    def output_computed_torque(
+        self, q: Array, qd: Array, outputs: Array, ydd: Array, flight: bool
+    ) -> tuple[Array, Array]:
+        """Joint torques (8,) that give the outputs y = ``outputs`` @ q[2:] (8, 9) the
+        accelerations ``ydd`` (8,), and the resulting paper qdd (11,):
+        ``underactuated.output_computed_torque``."""
+        wdd, gf = self._solve(q, qd, outputs, ydd, flight)
+        return gf[_N_JOINT_W:], self._t @ wdd
 
     def computed_torque(
         self, q: Array, qd: Array, theta_dd: Array, flight: bool
@@ -280,7 +315,7 @@ class FastPath:
         """Joint torques (8,) (N m, N for slides; ``JOINT_NAMES`` order) that realise the
         joint accelerations ``theta_dd`` (8,) with the passive coordinates following physics:
         ``underactuated.computed_torque``'s first output."""
-        _, gf = self._solve(q, qd, theta_dd, flight)
+        _, gf = self._solve(q, qd, self._joint_outputs, theta_dd, flight)
         return gf[_N_JOINT_W:]
 
     def computed_torque_full(
@@ -288,11 +323,22 @@ class FastPath:
     ) -> tuple[Array, Array, Array]:
         """Joint torques (8,), the resulting paper qdd (11,) and the base force (2,) (stance:
         ground force [F_t, F_n] on the toe, N): all of ``underactuated.computed_torque``."""
-        wdd, gf = self._solve(q, qd, theta_dd, flight)
+        wdd, gf = self._solve(q, qd, self._joint_outputs, theta_dd, flight)
         return gf[_N_JOINT_W:], self._t @ wdd, gf[:2]
 
+    def output_to_joint(self, outputs: Array, dy: Array) -> Array:
+        """Joint change (8,) that changes the outputs by ``dy`` (8,) with the toe rotation
+        held: ``A[1:] [A[0]; H]^-1 [0; dy]`` with the matrix precomputed per H."""
+        key = outputs.tobytes()
+        k = self._output_joint.get(key)
+        if k is None:
+            a = self.model.joint_matrix
+            k = a[1:] @ np.linalg.inv(np.vstack([a[:1], outputs]))[:, 1:]
+            self._output_joint[key] = k
+        return k @ dy
 
-def _point_terms(terms: object, i: int) -> tuple[tuple[int, float, int, float], ...]:
+
+def _point_terms(terms: _TermSet, i: int) -> tuple[tuple[int, float, int, float], ...]:
     """Point ``i`` of a ``model._TermSet`` as terms (angle column, c0, slide column or -1, c1):
     point - base = sum (c0 + c1 q_slide) u(q_angle)."""
     angle, coef = terms.angle, terms.coef

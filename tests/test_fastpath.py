@@ -19,7 +19,7 @@ from biped_mj.fastpath import FastPath, FastTable
 from biped_mj.model import N_COORD, Biped
 from biped_mj.reference import hip_angle
 from biped_mj.rollout import stride_table
-from biped_mj.underactuated import computed_torque
+from biped_mj.underactuated import computed_torque, output_computed_torque
 
 N = 60
 TOL = 1e-10
@@ -114,6 +114,51 @@ def test_computed_torque_equals_underactuated(fast: FastPath, phase: str) -> Non
         assert rel_err(force, force_ref) <= TOL
     only_tau = np.array([fast.computed_torque(q[i], qd[i], theta_dd[i], flight) for i in range(N)])
     assert np.array_equal(only_tau, tau)
+
+
+def _output_sets(model: Biped) -> list[np.ndarray]:
+    """Output matrices H (8, 9) of y = H q[2:]: the joints; the joints with one row replaced
+    by an absolute angle (torso -q7 for the support hip, swing leg -q4 for the swing hip, as
+    a tracker may hold them); and a random full-rank set."""
+    a = model.joint_matrix[1:]
+    torso, leg = a.copy(), a.copy()
+    torso[2] = 0.0
+    torso[2, 6] = -1.0
+    leg[3] = 0.0
+    leg[3, 3] = -1.0
+    rand = a + np.random.default_rng(69).normal(0.0, 0.3, a.shape)
+    return [a, torso, leg, rand]
+
+
+@pytest.mark.parametrize("phase", PHASES)
+def test_output_computed_torque_equals_underactuated(fast: FastPath, phase: str) -> None:
+    model = fast.model
+    q, qd, _ = random_states(model.robot, N, seed=70, phase=phase)
+    ydd = np.random.default_rng(71).normal(0.0, 30.0, (N, 8))
+    flight = phase == "flight"
+    for h in _output_sets(model):
+        ref = [output_computed_torque(model, q[i], qd[i], h, ydd[i], flight) for i in range(N)]
+        got = [fast.output_computed_torque(q[i], qd[i], h, ydd[i], flight) for i in range(N)]
+        for k in (0, 1):  # torques, then qdd
+            assert rel_err(np.array([g[k] for g in got]), np.array([r[k] for r in ref])) <= TOL
+
+
+def test_output_to_joint_equals_solve(fast: FastPath) -> None:
+    a = fast.model.joint_matrix
+    dy = np.random.default_rng(72).normal(0.0, 0.1, (N, 8))
+    for h in _output_sets(fast.model):
+        ref = np.array([a[1:] @ np.linalg.solve(np.vstack([a[:1], h]), np.r_[0.0, d]) for d in dy])
+        assert rel_err(np.array([fast.output_to_joint(h, d) for d in dy]), ref) <= TOL
+
+
+def test_dependent_outputs_are_a_value_error(fast: FastPath) -> None:
+    h = fast.model.joint_matrix[1:].copy()
+    h[1] = h[0]
+    x = np.zeros(N_COORD)
+    with pytest.raises(ValueError, match="independent"):
+        fast.output_computed_torque(x, x, h, np.zeros(8), True)
+    with pytest.raises(ValueError, match=r"\(8, 9\)"):
+        fast.output_computed_torque(x, x, h[:7], np.zeros(8), True)
 
 
 def test_table_lookups_equal_stride_table(robot: str) -> None:
