@@ -26,12 +26,12 @@ integration step, so the common spline + inverse-kinematics pipeline reproduces 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize
 from tqdm import tqdm
 
 from biped_mj.gait import GaitSpec
@@ -133,7 +133,9 @@ class GaitProblem:
         r = self.shooter.integrate(x)
         return self.residuals_of(x, r)
 
-    def residuals_of(self, x: Array, r: StrideResult) -> Array:
+    def terms(self, x: Array, r: StrideResult) -> tuple[Array, Array, Array]:
+        """Equalities (B, 10), inequality slacks (B, m) that must be >= 0, and cost residuals
+        (B, k), each scaled to its unit (``Weights``)."""
         m, w, bd = self.model, self.weights, self.bounds
         bsz, n_t, _ = r.q.shape
         q = r.q.reshape(-1, 11)
@@ -142,7 +144,7 @@ class GaitProblem:
         gf = m.generalized_forces(q, qd, qdd, "flight").reshape(bsz, n_t, 11)
         qT, qdT = r.q[:, -1], r.qd[:, -1]
         toe_p, toe_v, _ = m.point("toe_w", qT, qdT)
-        eq = [
+        eq = np.column_stack([
             (toe_p[:, 0] - self.length) / w.pos,
             toe_p[:, 1] / w.pos,
             toe_v[:, 0] / w.vel,
@@ -153,51 +155,56 @@ class GaitProblem:
             gf[:, 0, 1] / self.bw / w.force,
             gf[:, self.shooter.n_s, 0] / self.bw / w.force,
             gf[:, self.shooter.n_s, 1] / self.bw / w.force,
-        ]
+        ])
         st = self.stance
         fn, ft = gf[:, st, 1] / self.bw, gf[:, st, 0] / self.bw
-        relu = lambda z: np.maximum(z, 0.0)  # noqa: E731
         pts = m.points(q)
         toe_w = pts["toe_w"][:, 1].reshape(bsz, n_t)
         toe_s = pts["toe_s"][:, 1].reshape(bsz, n_t)
         ankle_s = pts["ankle_s"][:, 1].reshape(bsz, n_t)
         ankle_w = pts["ankle_w"][:, 1].reshape(bsz, n_t)
+        hip = pts["hip"][:, 1].reshape(bsz, n_t)
         joints = m.joint_angles(q).reshape(bsz, n_t, 8)
         _, v_toe, _ = m.point("toe_w", q, qd)
         v_toe = v_toe.reshape(bsz, n_t, 2)[:, self.late]
-        ineq = [
-            relu(-fn),
-            10.0 * relu(np.abs(ft) - bd.mu * fn),  # weighted: matters where F_n is small
-            relu(bd.clearance - toe_w[:, self.mid_swing]),
-            relu(-toe_w[:, :-1]),
-            relu(-toe_s[:, ~st]),
-            relu(np.abs(v_toe[..., 0]) - self.v_toe_max),
-            relu(np.abs(v_toe[..., 1]) - self.v_toe_max),
-            relu(bd.ankle_height - ankle_s[:, st]),
-            relu(bd.ankle_height - ankle_w),
-            relu(bd.ankle_below_hip - (pts["hip"][:, 1].reshape(bsz, n_t) - ankle_w)),
-            relu(bd.torso[0] - r.q[..., col(7)]),
-            relu(r.q[..., col(7)] - bd.torso[1]),
+        torso = r.q[..., col(7)]
+        slack = [
+            fn,
+            10.0 * (bd.mu * fn - ft),  # weighted: matters where F_n is small
+            10.0 * (bd.mu * fn + ft),
+            toe_w[:, self.mid_swing] - bd.clearance,
+            toe_w[:, :-1],
+            toe_s[:, ~st],
+            self.v_toe_max - v_toe[..., 0],
+            self.v_toe_max + v_toe[..., 0],
+            self.v_toe_max - v_toe[..., 1],
+            self.v_toe_max + v_toe[..., 1],
+            ankle_s[:, st] - bd.ankle_height,
+            ankle_w - bd.ankle_height,
+            hip - ankle_w - bd.ankle_below_hip,
+            torso - bd.torso[0],
+            bd.torso[1] - torso,
         ]
-        for j, (lo, hi) in ((0, bd.ankle), (5, bd.ankle), (2, bd.hip), (3, bd.hip)):
-            ineq += [relu(lo - joints[..., j]), relu(joints[..., j] - hi)]
-        knee_lo, knee_hi = bd.knee_flexion if self.robot == "I" else bd.slide
-        for j in (1, 4):
-            ineq += [relu(knee_lo - joints[..., j]), relu(joints[..., j] - knee_hi)]
+        knee = bd.knee_flexion if self.robot == "I" else bd.slide
+        for j, (lo, hi) in ((0, bd.ankle), (5, bd.ankle), (2, bd.hip), (3, bd.hip),
+                            (1, knee), (4, knee)):
+            slack += [joints[..., j] - lo, hi - joints[..., j]]
         tj_all, _ = m.joint_torques(gf[..., 2:].reshape(-1, 9))
         tj_all = tj_all.reshape(bsz, n_t, 8)
-        ineq.append(relu(np.abs(tj_all) - self.torque_limit) / self.effort_scale)
+        slack += [(self.torque_limit - tj_all) / self.effort_scale,
+                  (self.torque_limit + tj_all) / self.effort_scale]
         n_k = self.n_knots * N_LEG_JOINTS
         dev = (x[:, :n_k] - self.x_ref[:n_k]) / w.dev / np.sqrt(n_k)
         tj = tj_all[:, self.effort_idx]
         eff = np.sqrt(w.effort / len(self.effort_idx)) * (tj / self.effort_scale)
         prof = (fn - self.fn_profile) / w.grf_profile / np.sqrt(len(self.fn_profile))
-        return np.concatenate(
-            [np.column_stack(eq)]
-            + [z.reshape(bsz, -1) / w.ineq for z in ineq]
-            + [dev, eff.reshape(bsz, -1), prof],
-            axis=1,
-        )
+        slacks = np.concatenate([z.reshape(bsz, -1) for z in slack], axis=1) / w.ineq
+        return eq, slacks, np.concatenate([dev, eff.reshape(bsz, -1), prof], axis=1)
+
+    def residuals_of(self, x: Array, r: StrideResult) -> Array:
+        """Least-squares residuals: equalities, inequality violations, cost."""
+        eq, slack, cost = self.terms(np.atleast_2d(x), r)
+        return np.concatenate([eq, np.maximum(-slack, 0.0), cost], axis=1)
 
     def fun_and_jac(self, x: Array, step: float = 1e-6) -> tuple[Array, Array]:
         """Residuals (n_res,) and their forward-difference Jacobian (n_res, n_param), batched."""
@@ -231,12 +238,12 @@ class OptimizeResult:
     def report(self) -> dict[str, float]:
         """Headline numbers of the optimised stride."""
         pb = self.problem
-        r = pb.shooter.integrate(self.x)
-        res = pb.residuals_of(np.atleast_2d(self.x), r)[0]
+        x = np.atleast_2d(self.x)
+        eq, slack, _ = pb.terms(x, pb.shooter.integrate(x))
         n_k = pb.n_knots * N_LEG_JOINTS
         return {
-            "equality_residual_max": float(np.abs(res[:N_EQ]).max()),
-            "inequality_violation_max": float(np.abs(res[N_EQ : len(res) - n_k]).max()),
+            "equality_residual_max": float(np.abs(eq).max()),
+            "inequality_violation_max": float(np.maximum(-slack, 0.0).max()),
             "knot_change_rms_rad": float(np.sqrt(np.mean((self.x - self.x0)[:n_k] ** 2))),
             "cost": self.cost,
             "seconds": self.seconds,
@@ -276,6 +283,58 @@ def optimize_gait(
     x = refine_equalities(pb, sol.x)
     cost = 0.5 * float(np.sum(pb.residuals(x)[0] ** 2))
     return OptimizeResult(robot, x, pb.x_ref, cost, time.perf_counter() - t0, int(sol.nfev), pb)
+
+
+def optimize_gait_slsqp(
+    robot: str, x0: Array, max_iter: int = 100, progress: bool = True, step: float = 1e-6,
+    **problem_kw,
+) -> OptimizeResult:
+    """Same problem, solved as a constrained one (SLSQP): minimise the cost subject to the
+    equalities and the inequality slacks >= 0 on the whole grid. Derivatives by batched
+    forward differences; deterministic."""
+    pb = GaitProblem(robot, x_ref=np.asarray(x0, dtype=float).copy(), **problem_kw)
+    vals: dict[bytes, tuple[Array, Array, Array]] = {}
+    jacs: dict[bytes, tuple[Array, Array, Array]] = {}
+
+    def values(x: Array) -> tuple[Array, Array, Array]:
+        key = x.tobytes()
+        if key not in vals:
+            vals.clear()
+            xx = np.atleast_2d(x)
+            eq, sl, c = pb.terms(xx, pb.shooter.integrate(xx))
+            vals[key] = (eq[0], sl[0], c[0])
+        return vals[key]
+
+    def jacobians(x: Array) -> tuple[Array, Array, Array]:
+        key = x.tobytes()
+        if key not in jacs:
+            jacs.clear()
+            xs = np.vstack([x, x + step * np.eye(len(x))])
+            parts = pb.terms(xs, pb.shooter.integrate(xs))
+            jacs[key] = tuple((a[1:] - a[0]).T / step for a in parts)  # type: ignore[assignment]
+            vals.clear()
+            vals[key] = tuple(a[0] for a in parts)  # type: ignore[assignment]
+        return jacs[key]
+
+    bar = tqdm(total=max_iter, desc=f"gait robot {robot}", disable=not progress, leave=False)
+
+    def cost(x: Array) -> float:
+        return 0.5 * float(np.sum(values(x)[2] ** 2))
+
+    def grad(x: Array) -> Array:
+        bar.update(1)
+        return jacobians(x)[2].T @ values(x)[2]
+
+    cons = [
+        {"type": "eq", "fun": lambda x: values(x)[0], "jac": lambda x: jacobians(x)[0]},
+        {"type": "ineq", "fun": lambda x: values(x)[1], "jac": lambda x: jacobians(x)[1]},
+    ]
+    t0 = time.perf_counter()
+    sol = minimize(cost, np.asarray(x0, dtype=float), jac=grad, constraints=cons,
+                   method="SLSQP", options={"maxiter": max_iter, "ftol": 1e-9})
+    bar.close()
+    x = refine_equalities(pb, sol.x)
+    return OptimizeResult(robot, x, pb.x_ref, cost(x), time.perf_counter() - t0, int(sol.nit), pb)
 
 
 N_EQ = 10  # number of equality residuals at the head of the residual vector
@@ -345,7 +404,18 @@ def to_gait_spec(res: OptimizeResult, name: str = "consistent") -> GaitSpec:
             f"{1e3 * sh.h_s:.2f} ms. Knot change from the start: "
             f"{rep['knot_change_rms_rad']:.3f} rad RMS."
         ),
-        sources=["biped_mj.optimize (shooting on the shape knots of biped_mj.stride)"],
+        sources=[
+            "biped_mj.optimize (shooting on the shape knots of biped_mj.stride)",
+            "ankle height: Winter, Biomechanics and Motor Control of Human Movement, 2009",
+            "swing-leg retraction: Seyfarth, Geyer and Herr, J Exp Biol 206, 2003",
+        ],
+        extra={
+            "cost": {"total": res.cost, **{k: float(v) for k, v in rep.items()}},
+            "bounds": asdict(pb.bounds),
+            "weights": asdict(pb.weights),
+            "n_knots": pb.n_knots,
+            "knots": [float(v) for v in res.x],
+        },
     )
 
 
@@ -354,6 +424,9 @@ def starting_knots(robot: str, start: str, n_knots: int = 12) -> Array:
     from biped_mj.gait import load_trajectory
 
     traj = load_trajectory(start, robot)
+    knots = traj.spec.extra.get("knots")
+    if knots is not None and traj.spec.extra.get("n_knots") == n_knots:
+        return np.asarray(knots, dtype=float)  # a gait of this optimiser: its own knots
     shooter = StrideShooter(robot, n_knots, 0.004)
 
     def sample(t: Array) -> tuple[Array, Array]:
