@@ -241,14 +241,16 @@ def closed_loop_timing(
     qpos_replay = out_state[0, :-1, 1 : 1 + m.nq]
     diff = float(np.abs(qpos_replay - ro.arrays["qpos"][1:]).max()) if n > 1 else 0.0
 
-    # the controller alone, driven along the logged states from a fresh reset
+    # the controller alone, driven along the logged states from a fresh reset, with the toe
+    # normal forces of the contact sensors one step old (what the closed loop hands it)
     ctl = loop.ctl
     ctl.reset(support=0, t=float(ro.arrays["t"][0]))
     t_log, qpos, qvel = ro.arrays["t"], ro.arrays["qpos"], ro.arrays["qvel"]
-    touch = ro.arrays["contact"]
+    toe_force = np.zeros((n, 2))
+    toe_force[1:] = ro.arrays["grf"][:-1, :, 2]
     t0 = time.perf_counter()
     for i in range(n):
-        ctl.control(float(t_log[i]), qpos[i], qvel[i], touch[i])
+        ctl.control(float(t_log[i]), qpos[i], qvel[i], toe_force[i])
     ctl_us = 1e6 * (time.perf_counter() - t0) / n
     return ClosedLoopTiming(
         robot=robot, gait=gait, steps=n, timestep=float(m.opt.timestep),

@@ -3,11 +3,12 @@
 The vectorised model (``model.Biped``), bridge (``bridge.Bridge``), phase variable
 (``reference.hip_angle``), table look-ups (``reference.StrideTable``) and underactuated computed
 torque (``underactuated.computed_torque``) are written for N samples at once. Called on one
-sample per physics step they cost ~500 us, while one ``mj_step`` of these robots costs ~15 us:
-almost all of it is the overhead of many small numpy calls. ``FastPath`` and ``FastTable`` do the
-same maths on one sample (no batch axis) with everything constant precomputed at construction,
-and equal the vectorised versions to round-off (``tests/test_fastpath.py``: 1e-10 relative at
-random states, both robots, both supports and phases; in practice ~1e-14).
+sample per physics step they cost ~500 us, while one ``mj_step`` of these robots costs ~6 us
+(``biped-mj bench``): almost all of it is the overhead of many small numpy calls. ``FastPath``
+and ``FastTable`` do the same maths on one sample (no batch axis) with everything constant
+precomputed at construction, and equal the vectorised versions to round-off
+(``tests/test_fastpath.py``: 1e-10 relative at random states, both robots, both supports and
+phases; measured at most ~2e-13).
 
 Computed torque, as done here
 -----------------------------
@@ -52,17 +53,21 @@ actuated ones. The same computed torque follows from M qacc + bias = [0; tau] (+
 with the toe Jacobian Jc and Jc qacc + Jc_dot qvel = 0 in stance). The two are the same equations
 (same rigid bodies, no armature, damping or springs in the MJCF; the bias does not depend on the
 toe's translational rate, by Galilean invariance, so the tracker's zeroing of the stance toe
-rate changes nothing). It needs the MjData, which the controller interface
-(``control(t, qpos, qvel, touch)``) does not pass, and saves only the analytic M and bias of
-steps 1-2 (a few microseconds here); the analytic path is kept as the one implementation.
+rate changes nothing). ``mj_fullM``, ``mj_jac`` and ``mj_jacDot`` of the toe take ~0.5 us each,
+against ~8 us for steps 1-2 here, so that route would save ~6 us per step; but it needs the
+MjData after ``mj_step1``, which the controller interface (``control(t, qpos, qvel, ...)``) does
+not pass, so the analytic path is the one implementation.
 
 Decimation (an option, not the default)
 ---------------------------------------
 The closed loop calls the controller at every 1 ms physics step. Holding each command for k
-steps (compute the control, then ``mujoco.mj_step(m, d, nstep=k)``) divides the Python cost per
-physics step by k; the PD loop then runs at 1/k kHz, which changes the closed-loop dynamics (at
-``omega`` = 30 rad/s a 2-5 ms hold is a small phase lag) and the per-step log would have to be
-taken every k steps. The project keeps k = 1.
+steps (compute the control, ``mj_step1``/``mj_step2`` as now, then ``mujoco.mj_step(m, d,
+nstep=k - 1)`` with the same ``ctrl``) divides the Python cost per physics step by k; MuJoCo's
+own stepping is unchanged. The PD loop then runs at 1/k kHz with a zero-order hold, which
+changes the closed-loop dynamics (a hold of k steps is a delay of about k/2 steps: a phase lag
+of 0.06 rad at ``omega`` = 30 rad/s and k = 4 ms), and the per-step log holds every k-th
+step unless the run logs inside the hold. The project keeps k = 1, the 1 kHz controller the
+tests check.
 """
 
 from __future__ import annotations
