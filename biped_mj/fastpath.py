@@ -8,7 +8,7 @@ sample per physics step they cost ~500 us, while one ``mj_step`` of these robots
 and ``FastTable`` do the same maths on one sample (no batch axis) with everything constant
 precomputed at construction, and equal the vectorised versions to round-off
 (``tests/test_fastpath.py``: 1e-10 relative at random states, both robots, both supports and
-phases; measured at most ~2e-13).
+phases; measured at most ~6e-13).
 
 Computed torque, as done here
 -----------------------------

@@ -4,7 +4,7 @@ underactuated computed torque it replaces, at random states of both robots.
 Tolerance 1e-10 relative (to the sample's largest entry, ``rel_err``): both sides evaluate the
 same expressions in a different order (sums of ~10-30 terms, a matrix product instead of a
 term-by-term sum, the passive system eliminated by hand instead of LU), so they differ by some
-hundreds of ulps where the passive solve amplifies round-off (measured up to ~2e-13); any wrong
+hundreds of ulps where the passive solve amplifies round-off (measured up to ~6e-13); any wrong
 term would be an O(1) difference. The table look-ups do the same arithmetic and agree to 1e-15.
 """
 
