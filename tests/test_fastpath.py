@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from conftest import random_states, rel_err
 
+from biped_mj.bench import bench_gait, closed_loop_timing
 from biped_mj.bridge import Bridge
 from biped_mj.fastpath import FastPath, FastTable
 from biped_mj.model import N_COORD, Biped
@@ -173,3 +174,13 @@ def test_table_lookups_equal_stride_table(robot: str) -> None:
     lo, hi = table.psi[k], table.psi[0]  # psi decreases through stance
     for psi in np.concatenate([rng.uniform(lo - 0.05, hi + 0.05, 50), [lo, hi]]):
         assert fast.tau_of_psi(float(psi)) == pytest.approx(table.tau_of_psi(float(psi)), 1e-15)
+
+
+def test_closed_loop_benchmark_replays_the_same_trajectory(robot: str) -> None:
+    """The bare-physics side of ``bench_closed_loop`` steps the closed loop's own trajectory:
+    the open-loop replay of the logged controls from the same initial state and warm start
+    does the same floating-point work as the closed loop's mj_step1/mj_step2 (implicitfast),
+    so the states agree to round-off (measured: exactly). Timings are not asserted."""
+    tm = closed_loop_timing(robot, strides=1, repeats=1, gait=bench_gait(robot))
+    assert tm.steps > 0
+    assert tm.replay_max_qpos_diff <= 1e-12  # m or rad
