@@ -58,7 +58,8 @@ class StrideTable:
         """Build from ``sample(t) -> (q, qd, qdd)``, each (N, 11), on t in [0, stride]."""
         n = int(round(stride / dtau)) + 1
         tau = np.linspace(0.0, stride, n)
-        q, qd, qdd = sample(tau)
+        # t = T belongs to the next stride (legs relabelled): take its left limit
+        q, qd, qdd = sample(np.minimum(tau, stride - 1e-9))
         a = model.joint_matrix[1:]
         theta, theta_d, theta_dd = q[:, 2:] @ a.T, qd[:, 2:] @ a.T, qdd[:, 2:] @ a.T
         psi, _ = hip_angle(model, q, qd)

@@ -52,6 +52,7 @@ from biped_mj.underactuated import output_computed_torque
 Array = NDArray[np.float64]
 
 STANCE, FLIGHT = 0, 1
+JOINTS = 2  # output set of relative joints only (a stance toe that carries no load)
 HIP_S, HIP_W, KNEE_W = 2, 3, 4  # rows of model.JOINT_NAMES
 
 
@@ -61,11 +62,13 @@ class TrackerGains:
 
     omega: float = 30.0  # rad/s, natural frequency of the output error dynamics
     zeta: float = 1.0  # damping ratio
-    k_speed: float = 0.15  # rad of swing-leg touchdown angle per m/s of forward speed error
-    lift: float = 0.004  # m, swing toe held this much above its reference during flight
-    reach: float = 0.004  # m, and this much below it at the nominal touchdown
+    k_speed: float = 0.6  # rad of swing-leg touchdown angle per m/s of forward speed error
+    k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
+    lift: float = 0.0  # m, swing toe held this much above its reference during flight
+    reach: float = 0.0  # m, and this much below it at the nominal touchdown
     reach_time: float = 0.02  # s, over which the toe goes from lifted to reaching
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
+    late_reach_speed: float = 0.2  # m/s, the swing toe's descent after the nominal touchdown
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
 
@@ -98,13 +101,16 @@ class RunningTracker:
         self.outputs[STANCE][HIP_S, 6] = -1.0  # torso: -q7 (MuJoCo's pitch sign)
         self.outputs[FLIGHT][HIP_W] = 0.0
         self.outputs[FLIGHT][HIP_W, 3] = -1.0  # swing thigh / leg: -q4
+        self.outputs[JOINTS] = a
         # reference outputs on the table's grid, and their tau-derivatives
         self.y_ref = {
-            ph: tuple(x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd))
-            for ph, h in self.outputs.items()
+            key: tuple(x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd))
+            for key, h in self.outputs.items()
         }
-        _, cv, _ = model.whole_body(table.q, table.qd)
-        self.v_liftoff_ref = cv[int(round(table.stance / table.dtau))]  # (2,) m/s
+        c, cv, _ = model.whole_body(table.q, table.qd)
+        k_lo = int(round(table.stance / table.dtau))
+        self.c_liftoff_ref = c[k_lo] - table.q[k_lo, :2]  # (2,) m, COM relative to the toe
+        self.v_liftoff_ref = cv[k_lo]  # (2,) m/s
         self.reach_dir = self._reach_direction()
         self.reset()
 
@@ -129,6 +135,7 @@ class RunningTracker:
         self.correction = np.zeros(8)
         self.blend: tuple[Array, Array, float] | None = None
         self.blend_pending = False
+        self.output_key = STANCE
         self.liftoff_velocity_error = np.zeros(2)
         self.reference_mj = np.zeros(8)  # last joint reference, MuJoCo joint order
         self.events: list[tuple[str, float]] = [("touchdown", t)]
@@ -137,10 +144,15 @@ class RunningTracker:
     def _liftoff(self, t: float, q: Array, qd: Array) -> None:
         self.phase = FLIGHT
         self.t_liftoff = t
-        _, cv, _ = self.model.whole_body(q, qd)
+        c, cv, _ = self.model.whole_body(q, qd)
         err = cv[0] - self.v_liftoff_ref
         self.correction = np.zeros(8)
         self.correction[HIP_W] = -self.gains.k_speed * err[0]  # -q4: too fast, foot forward
+        # the flight is ballistic: the COM will be dy higher at the nominal touchdown than
+        # designed, so the swing toe reaches dy further down (to first order, by the knee)
+        tf = self.table.stride - self.table.stance
+        dy = (c[0, 1] - q[1] - self.c_liftoff_ref[1]) + err[1] * tf
+        self.correction += self.gains.k_flight_height * dy * self.reach_dir
         self.liftoff_velocity_error = err
         self.events.append(("liftoff", t))
 
@@ -171,14 +183,19 @@ class RunningTracker:
     def _reference(self, t: float) -> tuple[Array, Array, Array]:
         """Output reference of the current phase and its first two time derivatives."""
         tab, g = self.table, self.gains
-        y, y1, y2 = self.y_ref[self.phase]
+        y, y1, y2 = self.y_ref[self.output_key]
         x = min(max(self.tau, 0.0), tab.stride) / tab.dtau
         i = min(int(x), len(y) - 2)
         f = x - i
-        rate = 0.0 if self.tau >= tab.stride else self.tau_rate  # late: hold the landing pose
+        rate = self.tau_rate
         ref = y[i] + f * (y[i + 1] - y[i])
         ref_d = (y1[i] + f * (y1[i + 1] - y1[i])) * rate
         ref_dd = (y2[i] + f * (y2[i + 1] - y2[i])) * rate**2
+        late = self.tau - tab.stride
+        if late > 0.0:  # touchdown is late: carry on at the landing rates, reaching down
+            ref = ref + ref_d * late + g.late_reach_speed * late * self.reach_dir
+            ref_d = ref_d + g.late_reach_speed * self.reach_dir
+            ref_dd = 0.0 * ref_dd
         if self.phase == FLIGHT:
             tf = tab.stride - tab.stance
             for amp, t0, dur in (
@@ -224,12 +241,19 @@ class RunningTracker:
                 self.tau, self.tau_rate = self._stance_tau(q, qd)
         pinned = self.phase == STANCE and toe_force[self.support] > g.pinned_force
         q, qd = self.paper_state(qpos, qvel, pinned)
-        h = self.outputs[self.phase]
+        # an unloaded stance toe: no ground to turn the torso against, so relative joints only
+        key = self.phase if pinned or self.phase == FLIGHT else JOINTS
+        if key != self.output_key:  # entering another output set: blend from where it is
+            self.output_key, self.blend_pending = key, True
+            if self.blend is not None:
+                self.t_touchdown = t
+        h = self.outputs[key]
         y, y_d = h @ q[2:], h @ qd[2:]
         if self.blend_pending:
             self.blend_pending, self.blend = False, None
             r, r1, _ = self._reference(t)
             self.blend = (y - r, y_d - r1, g.blend_time)
+            self.t_touchdown = t
         ref, ref_d, ref_dd = self._reference(t)
         cmd = ref_dd + self.kd * (ref_d - y_d) + self.kp * (ref - y)
         tau, _ = output_computed_torque(self.model, q, qd, h, cmd, flight=not pinned)
