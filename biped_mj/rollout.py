@@ -149,6 +149,7 @@ class ClosedLoop:
             int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"grf_{s}")])
             for s in "lr"
         ]
+        self.fn_adr = np.array(self.grf_adr) + 2  # normal (z) force of each toe sensor
         self.force = np.zeros(2)  # N, extra force on the torso (x, z) during this step
         self.fell, self.reason = False, ""
 
@@ -191,7 +192,7 @@ class ClosedLoop:
         """One physics step; False (nothing stepped) once the robot has fallen."""
         m, d = self.m, self.d
         # contact sensors of the previous step (acceleration stage, so one step old)
-        toe_force = np.array([d.sensordata[a + 2] for a in self.grf_adr])
+        toe_force = d.sensordata[self.fn_adr]
         mujoco.mj_step1(m, d)
         touch = self._touch()
         toe_force[~touch] = 0.0
@@ -205,8 +206,8 @@ class ClosedLoop:
         d.xfrc_applied[self.torso, 0] = self.force[0]
         d.xfrc_applied[self.torso, 2] = self.force[1]
         mujoco.mj_step2(m, d)
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or any(
-            w.number for w in d.warning
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or (
+            d.warning.number.any()
         ):
             warn = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
             raise SimulationError(

@@ -45,9 +45,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.bridge import Bridge
+from biped_mj.fastpath import FastPath, FastTable
 from biped_mj.model import Biped
-from biped_mj.reference import StrideTable, hip_angle
-from biped_mj.underactuated import output_computed_torque
+from biped_mj.reference import StrideTable
 
 Array = NDArray[np.float64]
 
@@ -68,7 +68,7 @@ class TrackerGains:
     reach: float = 0.0  # m, and this much below it at the nominal touchdown
     reach_time: float = 0.02  # s, over which the toe goes from lifted to reaching
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
-    late_reach_speed: float = 0.2  # m/s, the swing toe's descent after the nominal touchdown
+    late_reach_speed: float = 0.4  # m/s, the swing toe's descent after the nominal touchdown
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
 
@@ -91,6 +91,10 @@ class RunningTracker:
         self.model = model
         self.bridge = Bridge(model)
         self.table = table
+        # single-sample implementations of the model's maps (biped_mj.fastpath; tested equal
+        # to the vectorised ones), the per-step path
+        self.fast = FastPath(model)
+        self.fast_table = FastTable(table)
         self.gains = gains or TrackerGains()
         self.limits = np.asarray(limits, dtype=float)  # (8,) MuJoCo actuator order
         self.kp = self.gains.omega**2
@@ -167,17 +171,12 @@ class RunningTracker:
 
     def paper_state(self, qpos: Array, qvel: Array, pinned: bool) -> tuple[Array, Array]:
         """Paper q, qd (11,) of the current labelling (toe rates set to zero when pinned)."""
-        q, qd, _ = self.bridge.from_mujoco(qpos, qvel, None, self.support)
-        q, qd = q[0], qd[0]
-        if pinned:
-            qd = qd.copy()
-            qd[:2] = 0.0
-        return q, qd
+        return self.fast.paper_state(qpos, qvel, self.support, pinned)
 
     def _stance_tau(self, q: Array, qd: Array) -> tuple[float, float]:
-        psi, psid = hip_angle(self.model, q, qd)
-        tau = self.table.tau_of_psi(float(psi[0]))
-        return tau, float(psid[0]) / self.table.dpsi_dtau(tau)
+        psi, psid = self.fast.hip_angle(q, qd)
+        tau = self.fast_table.tau_of_psi(psi)
+        return tau, psid / self.fast_table.dpsi_dtau(tau)
 
     # ------------------------------------------------------------------ reference
     def _reference(self, t: float) -> tuple[Array, Array, Array]:
@@ -230,8 +229,8 @@ class RunningTracker:
         q, qd = self.paper_state(qpos, qvel, self.phase == STANCE)
         if self.phase == STANCE:
             self.tau, self.tau_rate = self._stance_tau(q, qd)
-            if self.tau >= tab.stance:
-                self._liftoff(t, q, qd)
+            if self.tau >= tab.stance:  # the toe's own rates count for the COM velocity
+                self._liftoff(t, *self.paper_state(qpos, qvel, False))
         if self.phase == FLIGHT:
             self.tau, self.tau_rate = max(tab.stance + (t - self.t_liftoff), tab.stance), 1.0
             late_enough = t - self.t_liftoff > 0.25 * (tab.stride - tab.stance)
@@ -256,17 +255,10 @@ class RunningTracker:
             self.t_touchdown = t
         ref, ref_d, ref_dd = self._reference(t)
         cmd = ref_dd + self.kd * (ref_d - y_d) + self.kp * (ref - y)
-        tau, _ = output_computed_torque(self.model, q, qd, h, cmd, flight=not pinned)
+        tau, _ = self.fast.output_computed_torque(q, qd, h, cmd, flight=not pinned)
         # the joint reference for logging: the output error mapped back to joints
-        joints_ref = self.model.joint_matrix[1:] @ q[2:] + self._output_to_joint(h, ref - y)
-        both = self.bridge.joints_to_mujoco(np.vstack([tau, joints_ref]), self.support)
-        ctrl, self.reference_mj = both[0], both[1]
+        theta, _ = self.fast.joint_state(q, qd)
+        joints_ref = theta + self.fast.output_to_joint(h, ref - y)
+        ctrl = self.fast.joints_to_mujoco(tau, self.support)
+        self.reference_mj = self.fast.joints_to_mujoco(joints_ref, self.support)
         return np.clip(ctrl, -self.limits, self.limits)
-
-    def _output_to_joint(self, h: Array, dy: Array) -> Array:
-        """Joint-space change (8,) that makes a small output error ``dy`` with the passive
-        rotation held (for logging the tracking error in joint terms)."""
-        a = self.model.joint_matrix  # [toe; joints] = a @ q[2:]
-        # q[2:] change: outputs change by dy, the toe rotation by nothing
-        dq = np.linalg.solve(np.vstack([a[:1], h]), np.r_[0.0, dy])
-        return a[1:] @ dq
