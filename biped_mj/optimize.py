@@ -70,6 +70,15 @@ class Bounds:
     retraction_slope: float = 6.0  # m/s per s before touchdown
 
 
+# The shipped gaits' bounds: Robot I with swing-leg retraction (landing speed below
+# 0.03 + 30 (T - t) m/s in the last 60 ms), Robot II without (its swing toe lands steeply).
+ROBOT_BOUNDS = {"I": Bounds(retraction_slope=30.0), "II": Bounds(retraction_window=0.0)}
+# and their solvers: SLSQP converges from the paper gait for Robot I; Robot II's shipped gait
+# came from least-squares continuation (its SLSQP optimum meets every bound too but lands too
+# flat for the tracker in MuJoCo)
+ROBOT_METHOD = {"I": "slsqp", "II": "least_squares"}
+
+
 @dataclass(frozen=True)
 class Weights:
     """Scales of the residuals (one unit of residual per ...)."""
@@ -80,10 +89,10 @@ class Weights:
     rate: float = 1e-2  # rad/s
     force: float = 1e-2  # body weights
     ineq: float = 1e-3  # m, rad or body weight of violation
-    dev: float = 0.1  # rad (or 0.1 m for slides) of knot deviation, times 1/sqrt(n)
+    dev: float = 1.0  # rad (or m for slides) of knot deviation, times 1/sqrt(n)
     torque: float = 150.0  # N m per unit effort residual
     force_knee: float = 1500.0  # N per unit effort residual (Robot II knees)
-    effort: float = 0.3  # overall factor on the effort residuals
+    effort: float = 0.1  # overall factor on the effort residuals
     grf_profile: float = 0.1  # body weights of F_n deviation from a half-sine, per unit (RMS)
 
 
@@ -446,7 +455,12 @@ def optimize_cli(robot: str, start: str, out: str | None, quick: bool = False) -
     if path.suffix != ".json":
         raise ValueError(f"--out {str(path)!r} must be a .json gait file")
     x0 = starting_knots(robot, start)
-    res = optimize_gait(robot, x0, max_iter=8 if quick else 150)
+    if ROBOT_METHOD[robot] == "slsqp":
+        res = optimize_gait_slsqp(
+            robot, x0, max_iter=3 if quick else 80, bounds=ROBOT_BOUNDS[robot]
+        )
+    else:
+        res = optimize_gait(robot, x0, max_iter=3 if quick else 200, bounds=ROBOT_BOUNDS[robot])
     fine = finalize(res)
     rep = fine.report()
     save_gait(to_gait_spec(fine), path)

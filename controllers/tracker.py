@@ -71,6 +71,8 @@ class TrackerGains:
     late_reach_speed: float = 0.4  # m/s, the swing toe's descent after the nominal touchdown
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
+    torso_output: bool = True  # stance: the torso's absolute angle replaces the stance hip
+    leg_output: bool = True  # flight: the swing leg's absolute angle replaces the swing hip
 
 
 def _smooth(x: float) -> tuple[float, float, float]:
@@ -101,10 +103,12 @@ class RunningTracker:
         self.kd = 2.0 * self.gains.zeta * self.gains.omega
         a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
         self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
-        self.outputs[STANCE][HIP_S] = 0.0
-        self.outputs[STANCE][HIP_S, 6] = -1.0  # torso: -q7 (MuJoCo's pitch sign)
-        self.outputs[FLIGHT][HIP_W] = 0.0
-        self.outputs[FLIGHT][HIP_W, 3] = -1.0  # swing thigh / leg: -q4
+        if self.gains.torso_output:
+            self.outputs[STANCE][HIP_S] = 0.0
+            self.outputs[STANCE][HIP_S, 6] = -1.0  # torso: -q7 (MuJoCo's pitch sign)
+        if self.gains.leg_output:
+            self.outputs[FLIGHT][HIP_W] = 0.0
+            self.outputs[FLIGHT][HIP_W, 3] = -1.0  # swing thigh / leg: -q4
         self.outputs[JOINTS] = a
         # reference outputs on the table's grid, and their tau-derivatives
         self.y_ref = {
