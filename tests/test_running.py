@@ -125,3 +125,15 @@ def test_tracker_on_the_analytic_model(robot):
     assert errs[:n_stride].max() < 5e-3
     # after the touchdown (an impact-free landing, relabelled) the error returns to that level
     assert errs[-40:].max() < 5e-3
+
+
+def test_floquet_multipliers_inside_unit_circle():
+    """Robot II's return map (mid-stance section, biped_mj.stability) is contracting. Central
+    differences of 1e-4 (rad, rad/s) are well above the ~1e-9 integration noise of one
+    stride and small enough for the map to be linear; 1 ms event timing adds noise of a
+    few 1e-2 to each multiplier, so the bound is 0.9, not 1."""
+    from biped_mj.stability import floquet
+
+    res = floquet("II", "consistent", settle=8, progress=False)
+    assert res["max_abs_multiplier"] < 0.9
+    assert np.isfinite(res["multipliers_abs"]).all()
