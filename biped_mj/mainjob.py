@@ -18,12 +18,19 @@ import numpy as np
 from biped_mj.io import atomic_dir, write_json, write_npz
 from biped_mj.params import ROBOTS
 
+REPORT_KEYS = (
+    "strides_requested", "strides_completed", "fell", "fall_reason", "speed_mps", "stance_s",
+    "flight_s", "energy_abs_J_per_stride", "energy_pos_J_per_stride", "energy_net_J_per_stride",
+    "ngrf_peak_N", "ngrf_peak_body_weights", "vertical_impulse_over_MgT",
+    "fore_aft_impulse_Ns_per_stride", "cross_check", "reference_consistent",
+)
+
 
 def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dict[str, Any]:
     """Run everything; returns the closed-loop summaries by robot."""
     from biped_mj.analyze import analyze
     from biped_mj.figures import paper_figures
-    from biped_mj.metrics import analytic_on_trajectory, rollout_summary
+    from biped_mj.metrics import cross_check, rollout_summary
     from biped_mj.report import write_report
     from biped_mj.rollout import simulate
     from biped_mj.run_figures import measured_vs_analytic_figure, tracking_figure
@@ -41,27 +48,14 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
         print(f"robot {robot}: analytic inverse dynamics of the paper and consistent gaits")
         ro = simulate(robot, "consistent", strides=strides, seed=0)
         ro.summary.update(rollout_summary(ro))
-        an = analytic_on_trajectory(robot, ro.arrays)
-        st = ro.arrays["phase"] == 0
-        fn_meas = ro.arrays["grf"][:, :, 2].sum(axis=1)
-        p_meas = (ro.arrays["actuator_force"] * ro.arrays["actuator_velocity"]).sum(axis=1)
-        peak = np.abs(fn_meas[st]).max() if st.any() else 1.0
-        ro.summary["cross_check"] = {
-            "fn_rms_error_over_peak": float(
-                np.sqrt(np.mean((an["F"][st, 1] - fn_meas[st]) ** 2)) / peak
-            ),
-            "power_rms_error_over_rms": float(
-                np.sqrt(np.mean((an["power"][st] - p_meas[st]) ** 2))
-                / np.sqrt(np.mean(p_meas[st] ** 2))
-            ),
-        }
+        ro.summary["cross_check"] = cross_check(robot, ro.arrays)
         ro.summary["reference_consistent"] = {
             k: csumm[k]
             for k in ("energy_abs_J_per_stride", "energy_pos_J_per_stride",
                       "energy_net_J_per_stride", "ngrf_peak_N")
             if k in csumm
         }
-        closed[robot] = ro.summary
+        closed[robot] = {k: v for k, v in ro.summary.items() if k in REPORT_KEYS}
         data = out_dir / "data" / f"robot_{robot.lower()}"
         with atomic_dir(data) as tmp:
             write_npz(tmp / "reference.npz", **cref)

@@ -20,6 +20,7 @@ from biped_mj.params import PARAMS
 Array = NDArray[np.float64]
 
 SETTLE_STRIDES = 3  # strides after the start that are not counted as steady
+CONTACT_FORCE_MIN = 1.0  # N: a toe with less normal force than this is not in contact
 
 
 def stride_bounds(stride: NDArray[np.int_]) -> list[tuple[int, int]]:
@@ -51,8 +52,40 @@ def analytic_on_trajectory(robot: str, arrays: dict[str, Array]) -> dict[str, Ar
     for ph, mask in (("stance", stance), ("flight", ~stance)):
         if mask.any():
             gf[mask] = model.generalized_forces(q[mask], qd[mask], qdd[mask], ph)
-    power = np.einsum("ni,ni->n", gf[:, 2:], qd[:, 2:])
+    tau, _ = model.joint_torques(gf[:, 2:])
+    power = np.einsum("nj,nj->n", tau, model.joint_angles(qd))  # sum_j tau_j thetadot_j
     return {"F": gf[:, :2], "power": power}
+
+
+def single_stance_mask(arrays: dict[str, Array], settle: float = 0.01) -> Array:
+    """Samples of established single stance: the tracker in stance, the support toe loaded,
+    at least ``settle`` s after touchdown (the landing transient of the soft contact) and not
+    the last step before lift-off."""
+    t, phase = arrays["t"], arrays["phase"]
+    stance = phase == 0
+    starts = np.flatnonzero(np.diff(np.r_[1, phase]) != 0)
+    since = np.zeros_like(t)
+    for a in starts:
+        since[a:] = t[a:] - t[a]
+    loaded = arrays["grf"][np.arange(len(t)), arrays["support"], 2] > CONTACT_FORCE_MIN
+    last = np.r_[np.diff(phase) != 0, True]
+    return stance & loaded & (since >= settle) & ~last
+
+
+def cross_check(robot: str, arrays: dict[str, Array]) -> dict[str, float]:
+    """Analytic inverse dynamics on the simulated trajectory against MuJoCo's sensors, in
+    established single stance: RMS error of F_n over the peak F_n, RMS error of the joint
+    power over the RMS power."""
+    an = analytic_on_trajectory(robot, arrays)
+    sel = single_stance_mask(arrays)
+    fn = arrays["grf"][:, :, 2].sum(axis=1)
+    p_meas = (arrays["actuator_force"] * arrays["actuator_velocity"]).sum(axis=1)
+    rms = lambda x: float(np.sqrt(np.mean(x**2)))  # noqa: E731
+    return {
+        "fn_rms_error_over_peak": rms(an["F"][sel, 1] - fn[sel]) / float(np.abs(fn[sel]).max()),
+        "power_rms_error_over_rms": rms(an["power"][sel] - p_meas[sel]) / rms(p_meas[sel]),
+        "samples": int(sel.sum()),
+    }
 
 
 def rollout_summary(ro: Any) -> dict[str, Any]:

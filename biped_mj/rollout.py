@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from biped_mj.bridge import Bridge
 from biped_mj.gait import load_trajectory
+from biped_mj.metrics import CONTACT_FORCE_MIN
 from biped_mj.mjcf import mjcf_path
 from biped_mj.model import Biped
 from biped_mj.params import PARAMS, check_robot
@@ -32,7 +33,6 @@ from biped_mj.reference import StrideTable
 Array = NDArray[np.float64]
 
 FALL_HIP_HEIGHT = 0.5  # m: a hip this low is a fall (standing hip height is ~1.11 m)
-CONTACT_FORCE_MIN = 1.0  # N: a toe with less normal force than this is not in contact
 
 
 class SimulationError(RuntimeError):

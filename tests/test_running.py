@@ -137,3 +137,37 @@ def test_floquet_multipliers_inside_unit_circle():
     res = floquet("II", "consistent", settle=8, progress=False)
     assert res["max_abs_multiplier"] < 0.9
     assert np.isfinite(res["multipliers_abs"]).all()
+
+
+def test_measured_against_analytic(run20, request):
+    """In established single stance the analytic model on the simulated trajectory and
+    MuJoCo's sensors agree: F_n within 5 % of its peak, joint power within 10 % (RMS), the
+    issue's bounds. The residual is the soft contact: the toe moves ~1 mm, which the paper's
+    stance model (toe fixed) drops."""
+    from biped_mj.metrics import cross_check
+
+    if run20.robot == "I":
+        request.applymarker(ROBOT_I_FALLS)
+    cc = cross_check(run20.robot, run20.arrays)
+    assert cc["samples"] > 1000
+    assert cc["fn_rms_error_over_peak"] <= 0.05
+    assert cc["power_rms_error_over_rms"] <= 0.10
+
+
+def test_energy_is_the_integral_of_the_logged_power(run20):
+    """Per-stride E_abs, E_pos, E_net of the summary equal a direct sum of the logged
+    actuator power over the same strides (rectangle rule at the 1 ms step; same samples)."""
+    from biped_mj.metrics import SETTLE_STRIDES, stride_bounds
+
+    a = run20.arrays
+    bounds = [b for b in stride_bounds(a["stride"]) if a["stride"][b[0]] >= SETTLE_STRIDES]
+    if not bounds:
+        pytest.skip("no steady stride (the run fell)")
+    p = a["actuator_force"] * a["actuator_velocity"]
+    dt = a["t"][1] - a["t"][0]
+    e_abs = np.mean([np.abs(p[s0:s1]).sum() * dt for s0, s1 in bounds])
+    e_net = np.mean([p[s0:s1].sum() * dt for s0, s1 in bounds])
+    assert run20.summary["energy_abs_J_per_stride"] == pytest.approx(e_abs, rel=1e-12)
+    assert run20.summary["energy_net_J_per_stride"] == pytest.approx(e_net, rel=1e-12, abs=1e-9)
+    assert run20.summary["energy_pos_J_per_stride"] == pytest.approx(0.5 * (e_abs + e_net),
+                                                                     rel=1e-9)
