@@ -116,9 +116,8 @@ class RunningTracker:
             for key, h in self.outputs.items()
         }
         c, cv, _ = model.whole_body(table.q, table.qd)
-        k_lo = int(round(table.stance / table.dtau))
-        self.c_liftoff_ref = c[k_lo] - table.q[k_lo, :2]  # (2,) m, COM relative to the toe
-        self.v_liftoff_ref = cv[k_lo]  # (2,) m/s
+        self.c_ref, self.v_ref = c, cv  # (n, 2) reference COM (paper frame) and velocity
+        self.v_liftoff_ref = cv[int(round(table.stance / table.dtau))]  # (2,) m/s
         self.reach_dir = self._reach_direction()
         self.reset()
 
@@ -152,17 +151,28 @@ class RunningTracker:
     def _liftoff(self, t: float, q: Array, qd: Array) -> None:
         self.phase = FLIGHT
         self.t_liftoff = t
-        c, cv, _ = self.model.whole_body(q, qd)
-        err = cv[0] - self.v_liftoff_ref
-        self.correction = np.zeros(8)
-        self.correction[HIP_W] = -self.gains.k_speed * err[0]  # -q4: too fast, foot forward
-        # the flight is ballistic: the COM will be dy higher at the nominal touchdown than
-        # designed, so the swing toe reaches dy further down (to first order, by the knee)
-        tf = self.table.stride - self.table.stance
-        dy = (c[0, 1] - q[1] - self.c_liftoff_ref[1]) + err[1] * tf
-        self.correction += self.gains.k_flight_height * dy * self.reach_dir
-        self.liftoff_velocity_error = err
+        self.base_liftoff = q[:2].copy()
+        _, cv, _ = self.model.whole_body(q, qd)
+        self.liftoff_velocity_error = cv[0] - self.v_liftoff_ref
+        self.tau = self.table.stance
+        self._flight_correction(q, qd)
         self.events.append(("liftoff", t))
+
+    def _flight_correction(self, q: Array, qd: Array) -> None:
+        """Touchdown corrections from the state at lift-off. The flight is ballistic: from
+        the COM's state, its height at the nominal touchdown exceeds the design by dy, so the
+        swing toe reaches dy further down (to first order, by the knee); a forward velocity
+        error moves the touchdown angle of the swing leg (foot placement)."""
+        tab = self.table
+        c, cv, _ = self.model.whole_body(q, qd)
+        i = int(round(min(max(self.tau, tab.stance), tab.stride) / tab.dtau))
+        dv = cv[0] - self.v_ref[i]
+        k_lo = int(round(tab.stance / tab.dtau))
+        rel = c[0] - self.base_liftoff - (self.c_ref[i] - tab.q[k_lo, :2])
+        dy = rel[1] + dv[1] * max(tab.stride - self.tau, 0.0)
+        self.correction = np.zeros(8)
+        self.correction[HIP_W] = -self.gains.k_speed * dv[0]  # -q4: too fast, foot forward
+        self.correction += self.gains.k_flight_height * dy * self.reach_dir
 
     def _touchdown(self, t: float) -> None:
         self.phase = STANCE
