@@ -18,12 +18,39 @@ import numpy as np
 from biped_mj.io import atomic_dir, write_json, write_npz
 from biped_mj.params import ROBOTS
 
-REPORT_KEYS = (
-    "strides_requested", "strides_completed", "fell", "fall_reason", "speed_mps", "stance_s",
-    "flight_s", "energy_abs_J_per_stride", "energy_pos_J_per_stride", "energy_net_J_per_stride",
-    "ngrf_peak_N", "ngrf_peak_body_weights", "vertical_impulse_over_MgT",
-    "fore_aft_impulse_Ns_per_stride", "cross_check", "reference_consistent",
-)
+
+def report_row(summary: dict[str, Any]) -> dict[str, str]:
+    """The closed-loop numbers of a run summary as report strings, one per quantity."""
+    s = summary
+    row = {
+        "strides completed / requested": f"{s['strides_completed']} / {s['strides_requested']}",
+        "fell": f"yes ({s['fall_reason']})" if s["fell"] else "no",
+    }
+    if s.get("steady_strides"):
+        row.update({
+            "speed (m/s)": f"{s['speed_mps']:.4f} +/- {s['speed_std_mps']:.4f}",
+            "stance / flight (s)": f"{s['stance_s']:.3f} / {s['flight_s']:.3f}",
+            "E_abs / E_pos / E_net (J/stride)": (
+                f"{s['energy_abs_J_per_stride']:.0f} / {s['energy_pos_J_per_stride']:.0f} / "
+                f"{s['energy_net_J_per_stride']:.0f}"
+            ),
+            "same on the reference gait (J/stride)": (
+                "{energy_abs_J_per_stride:.0f} / {energy_pos_J_per_stride:.0f} / "
+                "{energy_net_J_per_stride:.0f}".format(**s["reference_consistent"])
+            ),
+            "peak F_n (N, body weights)": (
+                f"{s['ngrf_peak_N']:.0f} ({s['ngrf_peak_body_weights']:.2f})"
+            ),
+            "vertical impulse / (M g T)": f"{s['vertical_impulse_over_MgT']:.4f}",
+            "fore-aft impulse (N s per stride)": f"{s['fore_aft_impulse_Ns_per_stride']:.3f}",
+            "F_n: analytic vs sensors, RMS / peak": (
+                f"{100 * s['cross_check']['fn_rms_error_over_peak']:.1f} %"
+            ),
+            "joint power: analytic vs actuators, RMS / RMS": (
+                f"{100 * s['cross_check']['power_rms_error_over_rms']:.1f} %"
+            ),
+        })
+    return row
 
 
 def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dict[str, Any]:
@@ -55,7 +82,7 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
                       "energy_net_J_per_stride", "ngrf_peak_N")
             if k in csumm
         }
-        closed[robot] = {k: v for k, v in ro.summary.items() if k in REPORT_KEYS}
+        closed[robot] = report_row(ro.summary)
         data = out_dir / "data" / f"robot_{robot.lower()}"
         with atomic_dir(data) as tmp:
             write_npz(tmp / "reference.npz", **cref)

@@ -448,7 +448,6 @@ def starting_knots(robot: str, start: str, n_knots: int = 12) -> Array:
 def optimize_cli(robot: str, start: str, out: str | None, quick: bool = False) -> None:
     """``biped-mj gait optimize``: write the consistent gait of ``robot`` (atomically)."""
     from biped_mj.gait import save_gait
-    from biped_mj.io import write_json
 
     check_robot(robot)
     path = Path(out) if out else GAIT_DIR / f"consistent_{robot.lower()}.json"
@@ -463,8 +462,12 @@ def optimize_cli(robot: str, start: str, out: str | None, quick: bool = False) -
         res = optimize_gait(robot, x0, max_iter=3 if quick else 200, bounds=ROBOT_BOUNDS[robot])
     fine = finalize(res)
     rep = fine.report()
-    save_gait(to_gait_spec(fine), path)
-    write_json(path.with_suffix(".report.json"), {"robot": robot, "start": start, **rep})
+    spec = to_gait_spec(fine)
+    spec.extra["method"] = (
+        f"{ROBOT_METHOD[robot]} from {start!r} (`biped-mj gait optimize --robot {robot} "
+        f"--from {start}`)"
+    )
+    save_gait(spec, path)
     print(
         f"robot {robot}: consistent gait -> {path} in {res.seconds:.1f} s "
         f"({res.iterations} evaluations); knots moved {rep['knot_change_rms_rad']:.3f} rad RMS "
