@@ -29,8 +29,9 @@ Method:
   robots that balance", MIT Press 1986): during each flight the swing leg's touchdown angle is
   shifted in proportion to the forward COM velocity error at lift-off.
 - The designed landing is tangential (toe at rest on arrival), so millimetres of height error
-  would move touchdown by tens of ms: the swing toe is held ``lift`` above its reference through
-  the flight and reaches ``reach`` below it at the nominal touchdown time.
+  move touchdown by tens of ms. At lift-off the ballistic prediction of the COM height at the
+  nominal touchdown shifts the swing toe's target height; a touchdown later than nominal
+  continues at the landing rates while the toe reaches down at ``late_reach_speed``.
 
 The toe counts as pinned only in stance and while its contact force holds; otherwise the
 computed torque uses the flight model (no ground force). Torques are clipped to the actuator
@@ -64,9 +65,6 @@ class TrackerGains:
     zeta: float = 1.0  # damping ratio
     k_speed: float = 0.6  # rad of swing-leg touchdown angle per m/s of forward speed error
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
-    lift: float = 0.0  # m, swing toe held this much above its reference during flight
-    reach: float = 0.0  # m, and this much below it at the nominal touchdown
-    reach_time: float = 0.02  # s, over which the toe goes from lifted to reaching
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
     late_reach_speed: float = 0.4  # m/s, the swing toe's descent after the nominal touchdown
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
@@ -117,7 +115,6 @@ class RunningTracker:
         }
         c, cv, _ = model.whole_body(table.q, table.qd)
         self.c_ref, self.v_ref = c, cv  # (n, 2) reference COM (paper frame) and velocity
-        self.v_liftoff_ref = cv[int(round(table.stance / table.dtau))]  # (2,) m/s
         self.reach_dir = self._reach_direction()
         self.reset()
 
@@ -149,30 +146,22 @@ class RunningTracker:
 
     # --------------------------------------------------------------------- events
     def _liftoff(self, t: float, q: Array, qd: Array) -> None:
+        """Enter flight and set the touchdown corrections from the state at lift-off. The
+        flight is ballistic: the COM's height at the nominal touchdown exceeds the design by
+        dy, so the swing toe reaches dy further down (to first order, by the knee); a forward
+        velocity error shifts the swing leg's touchdown angle (foot placement)."""
+        tab, g = self.table, self.gains
         self.phase = FLIGHT
         self.t_liftoff = t
-        self.base_liftoff = q[:2].copy()
-        _, cv, _ = self.model.whole_body(q, qd)
-        self.liftoff_velocity_error = cv[0] - self.v_liftoff_ref
-        self.tau = self.table.stance
-        self._flight_correction(q, qd)
-        self.events.append(("liftoff", t))
-
-    def _flight_correction(self, q: Array, qd: Array) -> None:
-        """Touchdown corrections from the state at lift-off. The flight is ballistic: from
-        the COM's state, its height at the nominal touchdown exceeds the design by dy, so the
-        swing toe reaches dy further down (to first order, by the knee); a forward velocity
-        error moves the touchdown angle of the swing leg (foot placement)."""
-        tab = self.table
+        k = int(round(tab.stance / tab.dtau))
         c, cv, _ = self.model.whole_body(q, qd)
-        i = int(round(min(max(self.tau, tab.stance), tab.stride) / tab.dtau))
-        dv = cv[0] - self.v_ref[i]
-        k_lo = int(round(tab.stance / tab.dtau))
-        rel = c[0] - self.base_liftoff - (self.c_ref[i] - tab.q[k_lo, :2])
-        dy = rel[1] + dv[1] * max(tab.stride - self.tau, 0.0)
+        dv = cv[0] - self.v_ref[k]
+        dy = (c[0, 1] - q[1]) - (self.c_ref[k, 1] - tab.q[k, 1]) + dv[1] * (tab.stride - tab.stance)
         self.correction = np.zeros(8)
-        self.correction[HIP_W] = -self.gains.k_speed * dv[0]  # -q4: too fast, foot forward
-        self.correction += self.gains.k_flight_height * dy * self.reach_dir
+        self.correction[HIP_W] = -g.k_speed * dv[0]  # -q4: too fast, foot further forward
+        self.correction += g.k_flight_height * dy * self.reach_dir
+        self.liftoff_velocity_error = dv
+        self.events.append(("liftoff", t))
 
     def _touchdown(self, t: float) -> None:
         self.phase = STANCE
@@ -211,15 +200,10 @@ class RunningTracker:
             ref_dd = 0.0 * ref_dd
         if self.phase == FLIGHT:
             tf = tab.stride - tab.stance
-            for amp, t0, dur in (
-                (self.correction, tab.stance, tf),
-                (-g.lift * self.reach_dir, tab.stance, 0.4 * tf),
-                ((g.lift + g.reach) * self.reach_dir, tab.stride - g.reach_time, g.reach_time),
-            ):
-                s0, s1, s2 = _smooth((self.tau - t0) / dur)
-                ref = ref + amp * s0
-                ref_d = ref_d + amp * s1 / dur
-                ref_dd = ref_dd + amp * s2 / dur**2
+            s0, s1, s2 = _smooth((self.tau - tab.stance) / tf)
+            ref = ref + self.correction * s0
+            ref_d = ref_d + self.correction * s1 / tf
+            ref_dd = ref_dd + self.correction * s2 / tf**2
         if self.blend is not None:
             # cubic Hermite from the measured output error at touchdown to zero
             e0, e1, tb = self.blend
