@@ -109,12 +109,22 @@ def _toe_geoms(m: mujoco.MjModel) -> tuple[int, int, int]:
     )
 
 
+START_FRACTION = 0.5  # a run starts this far into the reference stance (the toe loaded)
+
+
 def initial_state(
     bridge: Bridge, table: StrideTable, toe_radius: float, rng: np.random.Generator | None
 ) -> tuple[Array, Array]:
-    """qpos, qvel at the reference touchdown on the left toe (sphere resting on the floor),
-    with a small seeded perturbation of the joint rates (rad/s) when ``rng`` is given."""
-    qpos, qvel, _ = bridge.to_mujoco(table.q[0], table.qd[0], None, 0)
+    """qpos, qvel at mid-stance of the reference on the left toe (sphere resting on the
+    floor), with a small seeded perturbation of the joint rates (rad/s) when ``rng`` is given.
+
+    Mid-stance, not touchdown: at the designed touchdown the ground force is zero, so any
+    perturbation of the start could lift the toe before the first stance has begun.
+    """
+    k = int(round(START_FRACTION * table.stance / table.dtau))
+    q, qd = table.q[k].copy(), table.qd[k].copy()
+    q[:2] = 0.0  # the toe at the origin
+    qpos, qvel, _ = bridge.to_mujoco(q, qd, None, 0)
     qpos, qvel = qpos[0], qvel[0]
     qpos[1] += toe_radius
     if rng is not None:

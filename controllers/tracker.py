@@ -12,9 +12,10 @@ Method:
 - Outputs (8 linear combinations of q1..q9) differ by phase, in the manner of RABBIT and MABEL:
   in stance the relative joints except the stance hip, whose place is taken by the torso's
   absolute angle q7 (so the torso is held upright and the stance leg's rotation about the toe
-  is the passive coordinate); in flight the relative joints except the swing hip, replaced by
-  the swing thigh's (Robot II: leg's) absolute angle q4, so the landing leg is placed in the
-  world frame whatever the body's pitch.
+  is the passive coordinate); in flight the swing hip is replaced by the swing thigh's (Robot
+  II: leg's) absolute angle q4, so the landing leg is placed in the world frame whatever the
+  body's pitch, and the trailing hip by the torso's absolute angle, so the trailing leg (free
+  until the next flight) absorbs an error of the conserved angular momentum.
 - Commanded output acceleration: y_dd_ref + Kd (y_d_ref - y_d) + Kp (y_ref - y), a critically
   damped error with natural frequency ``omega``.
 - In stance the reference is indexed not by the clock but by the phase variable psi, the angle
@@ -63,14 +64,15 @@ class TrackerGains:
 
     omega: float = 30.0  # rad/s, natural frequency of the output error dynamics
     zeta: float = 1.0  # damping ratio
-    k_speed: float = 0.6  # rad of swing-leg touchdown angle per m/s of forward speed error
+    k_speed: float = 0.4  # rad of swing-leg touchdown angle per m/s of forward speed error
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
-    late_reach_speed: float = 0.4  # m/s, the swing toe's descent after the nominal touchdown
+    late_reach_speed: float = 0.6  # m/s, the swing toe's descent after the nominal touchdown
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
     torso_output: bool = True  # stance: the torso's absolute angle replaces the stance hip
     leg_output: bool = True  # flight: the swing leg's absolute angle replaces the swing hip
+    flight_torso_output: bool = True  # flight: the torso's absolute angle replaces hip_s
 
 
 def _smooth(x: float) -> tuple[float, float, float]:
@@ -107,6 +109,9 @@ class RunningTracker:
         if self.gains.leg_output:
             self.outputs[FLIGHT][HIP_W] = 0.0
             self.outputs[FLIGHT][HIP_W, 3] = -1.0  # swing thigh / leg: -q4
+        if self.gains.flight_torso_output:  # the trailing hip absorbs the angular momentum
+            self.outputs[FLIGHT][HIP_S] = 0.0
+            self.outputs[FLIGHT][HIP_S, 6] = -1.0
         self.outputs[JOINTS] = a
         # reference outputs on the table's grid, and their tau-derivatives
         self.y_ref = {

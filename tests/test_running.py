@@ -1,7 +1,7 @@
 """Both robots run in MuJoCo on their consistent gait: stride stability, pushes, determinism,
 and the tracker on the analytic model itself.
 
-Fast settings (20 strides, a 1 N s push); the main job runs longer. Tolerances:
+Fast settings (20 strides, a 4 N s push); the main job runs longer. Tolerances:
 - speed 2.0 +/- 0.06 m/s over the steady strides (the issue's acceptance band);
 - stance and flight within 10 % of 0.267 s and 0.2 s;
 - the section state (mid-stance, ``biped_mj.stability``) converging: its stride-to-stride change
@@ -70,10 +70,18 @@ def test_vertical_impulse_carries_the_weight(run20, request):
 
 
 def test_push_is_survived():
-    push = Push(stride=6, impulse_x=1.0)  # N s; see the closing note for the largest
-    ro = simulate("II", "consistent", strides=16, push=push, seed=0, progress=False)
+    """A 4 N s forward push on the torso at the apex of stride 6's flight: no fall, and 20
+    strides later the speed is back within the 2.0 +/- 0.06 m/s band."""
+    from biped_mj.metrics import stride_bounds
+
+    push = Push(stride=6, impulse_x=4.0)  # N s; see the README for the range survived
+    ro = simulate("II", "consistent", strides=27, push=push, seed=0, progress=False)
     assert not ro.summary["fell"], ro.summary["fall_reason"]
-    assert ro.summary["strides_completed"] == 16
+    assert ro.summary["strides_completed"] == 27
+    a = ro.arrays
+    s0, s1 = stride_bounds(a["stride"])[-5][0], stride_bounds(a["stride"])[-1][1]
+    speed = (a["qpos"][s1, 0] - a["qpos"][s0, 0]) / (a["t"][s1] - a["t"][s0])
+    assert abs(speed - 2.0) <= 0.06
 
 
 def test_same_seed_same_arrays():
