@@ -13,6 +13,8 @@
   <statistic center="0 0 0.9" extent="2"/>
 
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.70 0.90" rgb2="0.95 0.97 1"
+             width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.84 0.86" rgb2="0.62 0.64 0.68"
              width="512" height="512" mark="edge" markrgb="0.2 0.2 0.2"/>
     <material name="grid" texture="grid" texrepeat="2 2" texuniform="true"/>
