@@ -55,11 +55,19 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
+        _public(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _public(path: str | os.PathLike[str]) -> None:
+    """Give a temporary file the permissions of an ordinary new file (mkstemp makes 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
 
 
 def _jsonable(x: Any) -> Any:
@@ -92,6 +100,7 @@ def write_npz(path: str | os.PathLike[str], **arrays: Any) -> Path:
     os.close(fd)
     try:
         np.savez_compressed(tmp, **arrays)
+        _public(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
