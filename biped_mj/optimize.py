@@ -1,26 +1,30 @@
 """Physically possible running gaits: shooting on the shape knots of ``stride.StrideShooter``.
 
 The toe moment (stance) and the force and moment from nowhere (flight) are zero by
-construction: the passive coordinates are integrated from physics. The optimiser
-(``scipy.optimize.least_squares``, trust-region reflective, with a Jacobian from batched forward
-differences) makes the stride possible and human-like. Residuals, each scaled to a unit:
+construction: the passive coordinates are integrated from physics. The optimiser makes the
+stride possible and human-like, with a Jacobian from batched forward differences (one batched
+integration per Jacobian), deterministically. ``GaitProblem.terms`` gives, each scaled to a unit
+(``Weights``):
 
-equalities (must reach ~0)
-    swing toe lands at x = v T, y = 0 (1 mm), with zero velocity (1 cm/s); the toe rotation at
-    touchdown, relabelled, equals the initial one (periodic with the legs swapped: 1 mrad,
-    1 mrad/s... in units of 0.01 rad/s); the ground force is zero at touchdown and lift-off
-    (1 % of body weight), so every coordinate is C2 across the phase changes and no impact
-    occurs.
-inequalities (hinge penalties, zero when met, on the whole integration grid)
-    F_n >= 0 and |F_t| <= 0.6 F_n (a margin inside a 0.7 cone); swing toe >= 3 cm above the
-    ground in mid-swing and never below it; knees, ankles and hips, torso lean within
-    ``BOUNDS``; stance ankle >= 3 cm above ground; Robot II slides within their travel.
-cost (small weights)
-    distance of the knots from the starting gait's (rad, per 0.1 rad) and the joint torques
-    (per 150 N m, or 1500 N for a slide), the effort term.
+equalities (10, must reach ~0)
+    the swing toe lands at x = v T, y = 0 (per 1 mm) with zero velocity (per 1 cm/s); the toe
+    rotation at touchdown, relabelled, equals the initial one and so do its rates (periodic with
+    the legs swapped; per 1 mrad, 0.01 rad/s); the ground force is zero at touchdown and at
+    lift-off (per 1 % of body weight), so no impact occurs and every coordinate is C2 across the
+    phase changes.
+inequality slacks (>= 0, on the whole integration grid; ``Bounds``)
+    F_n >= 0 and |F_t| <= mu F_n; swing toe clearance in mid-swing and never below ground; stance
+    and swing ankle heights; knees, ankles, hips and torso lean within range; joint torques
+    within a fraction of the actuator limits; optionally swing-leg retraction before touchdown.
+cost
+    distance of the knots from the starting gait's, joint effort, and the distance of F_n from
+    a half-sine that carries the weight.
 
-The result is exported as a gait file in ``biped_mj.gait``'s format, with a breakpoint at every
-integration step, so the common spline + inverse-kinematics pipeline reproduces it.
+Two solvers: ``optimize_gait_slsqp`` (the constrained problem, SLSQP) and ``optimize_gait``
+(trust-region least squares on equalities, hinge penalties and cost). Either is followed by a
+Gauss-Newton refinement of the equalities at a 1 ms step (``finalize``), and the result is
+exported as a gait file in ``biped_mj.gait``'s format with a breakpoint every 1 ms, so the
+common spline + inverse-kinematics pipeline reproduces it.
 """
 
 from __future__ import annotations
@@ -34,14 +38,13 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares, minimize
 from tqdm import tqdm
 
-from biped_mj.gait import GaitSpec
+from biped_mj.gait import GAIT_DIR, GaitSpec
 from biped_mj.model import col
 from biped_mj.params import PARAMS, check_robot
 from biped_mj.stride import N_LEG_JOINTS, StrideResult, StrideShooter
 
 Array = NDArray[np.float64]
 
-GAIT_DIR = Path(__file__).resolve().parent / "gaits"
 
 
 @dataclass(frozen=True)
