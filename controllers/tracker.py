@@ -68,11 +68,23 @@ class TrackerGains:
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
     late_reach_speed: float = 0.6  # m/s, the swing toe's descent after the nominal touchdown
+    reach_leg: bool = False  # reach with the whole swing leg (toe straight down), not the knee
+    early_extrapolate: bool = False  # stance time below 0 for an early touchdown
+    late_fade: float = 0.0  # s, fade of the landing accelerations after a late touchdown (0: step)
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
     torso_output: bool = True  # stance: the torso's absolute angle replaces the stance hip
     leg_output: bool = True  # flight: the swing leg's absolute angle replaces the swing hip
     flight_torso_output: bool = True  # flight: the torso's absolute angle replaces hip_s
+
+
+# Per-robot defaults. Robot I's landing leg moves fast at touchdown and its knee barely moves
+# the toe vertically there, so it reaches with the whole leg, fades the landing accelerations
+# after a late touchdown and extrapolates the reference before an early one.
+ROBOT_GAINS = {
+    "I": TrackerGains(reach_leg=True, late_fade=0.02, early_extrapolate=True),
+    "II": TrackerGains(),
+}
 
 
 def _smooth(x: float) -> tuple[float, float, float]:
@@ -97,7 +109,7 @@ class RunningTracker:
         # to the vectorised ones), the per-step path
         self.fast = FastPath(model)
         self.fast_table = FastTable(table)
-        self.gains = gains or TrackerGains()
+        self.gains = gains or ROBOT_GAINS[model.robot]
         self.limits = np.asarray(limits, dtype=float)  # (8,) MuJoCo actuator order
         self.kp = self.gains.omega**2
         self.kd = 2.0 * self.gains.zeta * self.gains.omega
@@ -130,7 +142,15 @@ class RunningTracker:
         dy_dq = self.model.point_jacobian("toe_w", q)[0, 1, 2:]  # d y_toe / d q1..q9
         dy = dy_dq @ np.linalg.inv(self.model.joint_matrix)[:, 1:]  # per joint
         out = np.zeros(8)
-        out[KNEE_W] = -1.0 / dy[KNEE_W]
+        if not self.gains.reach_leg:
+            out[KNEE_W] = -1.0 / dy[KNEE_W]
+            return out
+        # the swing leg's flight outputs (absolute leg angle, knee, ankle): the least-norm
+        # change that lowers the toe by 1 m and keeps it where it is horizontally
+        m9 = np.vstack([self.model.joint_matrix[:1], self.outputs[FLIGHT]])  # q[2:] -> [toe, y]
+        jac = self.model.point_jacobian("toe_w", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
+        cols = [HIP_W, KNEE_W, KNEE_W + 1]
+        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
         return out
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
@@ -184,7 +204,12 @@ class RunningTracker:
     def _stance_tau(self, q: Array, qd: Array) -> tuple[float, float]:
         psi, psid = self.fast.hip_angle(q, qd)
         tau = self.fast_table.tau_of_psi(psi)
-        return tau, psid / self.fast_table.dpsi_dtau(tau)
+        slope = self.fast_table.dpsi_dtau(tau)
+        if self.gains.early_extrapolate and tau <= 0.0:
+            # before the designed touchdown angle (an early touchdown): negative stance time
+            # along the touchdown slope, so the landing motion goes on instead of freezing
+            tau = (psi - self.table.psi[0]) / slope
+        return tau, psid / slope
 
     # ------------------------------------------------------------------ reference
     def _reference(self, t: float) -> tuple[Array, Array, Array]:
@@ -198,8 +223,23 @@ class RunningTracker:
         ref = y[i] + f * (y[i + 1] - y[i])
         ref_d = (y1[i] + f * (y1[i + 1] - y1[i])) * rate
         ref_dd = (y2[i] + f * (y2[i + 1] - y2[i])) * rate**2
+        if self.tau < 0.0:  # early touchdown (early_extrapolate): second-order extrapolation
+            e = self.tau
+            ref = y[0] + y1[0] * e + 0.5 * y2[0] * e**2
+            ref_d = (y1[0] + y2[0] * e) * rate
         late = self.tau - tab.stride
-        if late > 0.0:  # touchdown is late: carry on at the landing rates, reaching down
+        if late > 0.0 and g.late_fade > 0.0:
+            # touchdown is late: carry on from the landing rates, the landing accelerations
+            # fading out over ``late_fade`` (no step in the commanded acceleration) while the
+            # toe's reach-down speed fades in over the same time
+            tf = g.late_fade
+            e = np.exp(-late / tf)
+            reach = g.late_reach_speed * self.reach_dir
+            ref = ref + ref_d * late + ref_dd * tf * (late - tf * (1 - e)) \
+                + reach * (late - tf * (1 - e))
+            ref_d = ref_d + ref_dd * tf * (1 - e) + reach * (1 - e)
+            ref_dd = ref_dd * e + reach * e / tf
+        elif late > 0.0:  # touchdown is late: carry on at the landing rates, reaching down
             ref = ref + ref_d * late + g.late_reach_speed * late * self.reach_dir
             ref_d = ref_d + g.late_reach_speed * self.reach_dir
             ref_dd = 0.0 * ref_dd

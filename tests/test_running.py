@@ -27,8 +27,8 @@ ROBOTS = ("I", "II")
 
 ROBOT_I_FALLS = pytest.mark.xfail(
     strict=True,
-    reason="Robot I's consistent gait is physically possible but the tracker does not yet "
-    "hold it in MuJoCo: it falls within two strides (see the closing note)",
+    reason="Robot I runs without falling but settles on a slower cycle than its consistent "
+    "gait (about 1.54 m/s, 0.33 s stances, knee-limit impacts the analytic model lacks)",
 )
 
 
@@ -60,9 +60,7 @@ def test_contacts_inside_friction_cone(run20):
     assert np.all(ft[loaded] <= 1.0 * fn[loaded] + 1e-9)  # the MJCF's friction coefficient
 
 
-def test_vertical_impulse_carries_the_weight(run20, request):
-    if run20.robot == "I":
-        request.applymarker(ROBOT_I_FALLS)
+def test_vertical_impulse_carries_the_weight(run20):
     s = run20.summary
     # over a periodic stride the ground must supply M g T (Newton); 2 % allows for the
     # residual speed and height drift between strides
