@@ -28,7 +28,8 @@ ROBOTS = ("I", "II")
 ROBOT_I_FALLS = pytest.mark.xfail(
     strict=True,
     reason="Robot I runs without falling but settles on a slower cycle than its consistent "
-    "gait (about 1.54 m/s, 0.33 s stances, knee-limit impacts the analytic model lacks)",
+    "gait (about 1.54 m/s, 0.33 s stances) whose stance toe bounces and slips after touchdown, "
+    "which the analytic stance model (toe fixed) cannot follow",
 )
 
 
