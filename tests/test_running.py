@@ -25,7 +25,7 @@ from controllers.tracker import RunningTracker
 ROBOTS = ("I", "II")
 
 
-ROBOT_I_FALLS = pytest.mark.xfail(
+ROBOT_I_OFF_CYCLE = pytest.mark.xfail(
     strict=True,
     reason="Robot I runs without falling but settles on a slower cycle than its consistent "
     "gait (about 1.54 m/s, 0.33 s stances) whose stance toe bounces and slips after touchdown, "
@@ -42,7 +42,7 @@ def run20(request):
 
 def test_twenty_strides_without_a_fall(run20, request):
     if run20.robot == "I":
-        request.applymarker(ROBOT_I_FALLS)
+        request.applymarker(ROBOT_I_OFF_CYCLE)
     s = run20.summary
     assert not s["fell"], s["fall_reason"]
     assert s["strides_completed"] == 20
@@ -154,7 +154,7 @@ def test_measured_against_analytic(run20, request):
     from biped_mj.metrics import cross_check
 
     if run20.robot == "I":
-        request.applymarker(ROBOT_I_FALLS)
+        request.applymarker(ROBOT_I_OFF_CYCLE)
     cc = cross_check(run20.robot, run20.arrays)
     assert cc["samples"] > 1000
     assert cc["fn_rms_error_over_peak"] <= 0.05
