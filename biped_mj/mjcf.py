@@ -20,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from biped_mj.io import atomic_write_text
 from biped_mj.params import PARAMS, Params, check_robot
 
 MJCF_DIR = Path(__file__).resolve().parent.parent / "mjcf"
@@ -231,8 +232,5 @@ def write_mjcf(out_dir: Path = MJCF_DIR, params: Params = PARAMS) -> list[Path]:
     paths = []
     for robot in ("I", "II"):
         path = out_dir / f"robot_{robot.lower()}.xml"
-        tmp = path.with_suffix(".xml.tmp")
-        tmp.write_text(robot_xml(robot, params))
-        tmp.replace(path)
-        paths.append(path)
+        paths.append(atomic_write_text(path, robot_xml(robot, params)))
     return paths

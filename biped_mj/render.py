@@ -27,7 +27,6 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
 
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from biped_mj.io import atomic_write
 from biped_mj.rollout import CONTACT_FORCE_MIN, load_model
 
 Array = NDArray[np.float64]
@@ -233,22 +233,15 @@ def write_video(
     """
     p = check_video_path(path)
     media = _mediapy()
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=".mp4", dir=p.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        with media.VideoWriter(tmp, shape, fps=fps, qp=VIDEO_QP,
+
+    def encode(tmp: str) -> None:
+        with media.VideoWriter(Path(tmp), shape, fps=fps, qp=VIDEO_QP,
                                ffmpeg_args=VIDEO_FFMPEG_ARGS) as writer:
             for frame in tqdm(frames, total=n_frames, desc=f"video {p.name}", unit="frame",
                               disable=not progress, leave=False):
                 writer.add_image(frame)
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o666 & ~umask)  # mkstemp's 0600 would keep the video from its readers
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+
+    atomic_write(p, encode, suffix=".mp4")
     return p
 
 

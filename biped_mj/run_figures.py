@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from biped_mj.io import atomic_write  # noqa: E402
 from biped_mj.metrics import analytic_on_trajectory, stride_bounds  # noqa: E402
 
 JOINTS = ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r", "shoulder_l", "shoulder_r")
@@ -17,10 +18,8 @@ JOINTS = ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r", "shoulder_
 
 def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
     plt.close(fig)
-    tmp.replace(path)
     return path
 
 
