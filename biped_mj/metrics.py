@@ -94,9 +94,11 @@ def rollout_summary(ro: Any) -> dict[str, Any]:
     dt = float(a["t"][1] - a["t"][0]) if len(a["t"]) > 1 else PARAMS.contact.timestep
     out: dict[str, Any] = {}
     bounds = stride_bounds(a["stride"])
-    steady = [b for b in bounds if a["stride"][b[0]] >= SETTLE_STRIDES] or bounds
+    steady = [b for b in bounds if a["stride"][b[0]] >= SETTLE_STRIDES]
+    settled = bool(steady)
+    steady = steady or bounds  # a short run: report its complete strides, flagged
     if not steady:
-        return {"steady_strides": 0}
+        return {"steady_strides": 0, "settled": False}
     mass = sum(PARAMS.body.link(i).m for i in range(1, 10))
     weight = mass * PARAMS.g
     power = a["actuator_force"] * a["actuator_velocity"]
@@ -116,6 +118,7 @@ def rollout_summary(ro: Any) -> dict[str, Any]:
         peaks.append(grf[:, 2].max())
     out.update(
         steady_strides=len(steady),
+        settled=settled,
         speed_mps=float(np.mean(speed)),
         speed_std_mps=float(np.std(speed)),
         stride_s=float(np.mean(dur)),
@@ -132,8 +135,11 @@ def rollout_summary(ro: Any) -> dict[str, Any]:
     if "ref_joint" in a:
         err = a["ref_joint"] - a["qpos"][:, 3:]
         sel = np.concatenate([np.arange(s0, s1) for s0, s1 in steady])
-        out["tracking_rms_rad"] = {
-            name: float(np.sqrt(np.mean(err[sel, i] ** 2)))
+        knee_unit = "m" if ro.robot == "II" else "rad"  # Robot II's knees are slides
+        out["tracking_rms"] = {
+            f"{name}_{knee_unit if name.startswith('knee') else 'rad'}": float(
+                np.sqrt(np.mean(err[sel, i] ** 2))
+            )
             for i, name in enumerate(
                 ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r",
                  "shoulder_l", "shoulder_r")

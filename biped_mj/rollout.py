@@ -32,6 +32,7 @@ from biped_mj.reference import StrideTable
 
 Array = NDArray[np.float64]
 
+FLIGHT_PHASE = 1  # the ``phase`` column of the logs: 0 stance, 1 flight (DESIGN.md section 5)
 FALL_HIP_HEIGHT = 0.5  # m: a hip this low is a fall (standing hip height is ~1.11 m)
 
 
@@ -174,7 +175,8 @@ class ClosedLoop:
         self.fell, self.reason = False, ""
 
     def start(self, seed: int | None = 0) -> None:
-        """The reference touchdown on the left toe, perturbed by ``seed`` (None: exact)."""
+        """Mid-stance of the reference on the left toe (``initial_state``), perturbed by
+        ``seed`` (None: exact). The log's stride 0 is therefore a partial stride."""
         rng = None if seed is None else np.random.default_rng(seed)
         qpos, qvel = initial_state(self.bridge, self.table, PARAMS.contact.toe_radius, rng)
         self.set_state(qpos, qvel)
@@ -268,9 +270,8 @@ def simulate(
     wall0 = time.perf_counter()
     while n < n_max and ctl.stride < strides:
         # a push: at the apex (COM vertical velocity turns negative) of the chosen flight
-        if apex_wait and ctl.stride == push.stride and ctl.phase == 1 and d.subtree_linvel[
-            loop.torso
-        ][2] <= 0.0:
+        rising = d.subtree_linvel[loop.torso][2] > 0.0
+        if apex_wait and ctl.stride == push.stride and ctl.phase == FLIGHT_PHASE and not rising:
             push_window = (d.time, d.time + push.duration)
             apex_wait = False
         on = push_window is not None and push_window[0] <= d.time < push_window[1]

@@ -167,7 +167,7 @@ class RunningTracker:
         self.output_key = STANCE
         self.liftoff_velocity_error = np.zeros(2)
         self.reference_mj = np.zeros(8)  # last joint reference, MuJoCo joint order
-        self.events: list[tuple[str, float]] = [("touchdown", t)]
+        self.events: list[tuple[str, float]] = [("start", t)]
 
     # --------------------------------------------------------------------- events
     def _liftoff(self, t: float, q: Array, qd: Array) -> None:
@@ -287,8 +287,6 @@ class RunningTracker:
         key = self.phase if pinned or self.phase == FLIGHT else JOINTS
         if key != self.output_key:  # entering another output set: blend from where it is
             self.output_key, self.blend_pending = key, True
-            if self.blend is not None:
-                self.t_touchdown = t
         h = self.outputs[key]
         y, y_d = h @ q[2:], h @ qd[2:]
         if self.blend_pending:

@@ -40,17 +40,21 @@ def run20(request):
     return ro
 
 
-def test_twenty_strides_without_a_fall(run20, request):
-    if run20.robot == "I":
-        request.applymarker(ROBOT_I_OFF_CYCLE)
+def test_twenty_strides_without_a_fall(run20):
     s = run20.summary
     assert not s["fell"], s["fall_reason"]
     assert s["strides_completed"] == 20
+    for k in ("qpos", "qvel", "actuator_force", "grf"):
+        assert np.isfinite(run20.arrays[k]).all()
+
+
+def test_speed_and_timing_of_the_designed_cycle(run20, request):
+    if run20.robot == "I":
+        request.applymarker(ROBOT_I_OFF_CYCLE)
+    s = run20.summary
     assert abs(s["speed_mps"] - 2.0) <= 0.06
     assert abs(s["stance_s"] - 0.267) <= 0.1 * 0.267
     assert abs(s["flight_s"] - 0.2) <= 0.1 * 0.2
-    for k in ("qpos", "qvel", "actuator_force", "grf"):
-        assert np.isfinite(run20.arrays[k]).all()
 
 
 def test_contacts_inside_friction_cone(run20):
@@ -89,7 +93,8 @@ def test_same_seed_same_arrays():
     for k in ("qpos", "qvel", "ctrl", "grf"):
         np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
     c = simulate("II", "consistent", strides=3, seed=8, progress=False)
-    assert not np.array_equal(a.arrays["qpos"], c.arrays["qpos"][: len(a.arrays["qpos"])])
+    n = min(len(a.arrays["qpos"]), len(c.arrays["qpos"]))
+    assert not np.array_equal(a.arrays["qpos"][:n], c.arrays["qpos"][:n])
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -162,19 +167,29 @@ def test_measured_against_analytic(run20, request):
 
 
 def test_energy_is_the_integral_of_the_logged_power(run20):
-    """Per-stride E_abs, E_pos, E_net of the summary equal a direct sum of the logged
-    actuator power over the same strides (rectangle rule at the 1 ms step; same samples)."""
-    from biped_mj.metrics import SETTLE_STRIDES, stride_bounds
+    """Per-stride E_abs and E_net of the summary equal a direct sum of the logged actuator
+    power over the steady strides (rectangle rule at the 1 ms step, same samples), and for
+    Robot II the actuator work in established single stance matches the analytic joint work on
+    the simulated motion within 10 % of the absolute work there (the power cross-check's bound,
+    integrated; touchdown transients are outside the toe-fixed stance model)."""
+    from biped_mj.metrics import (
+        SETTLE_STRIDES,
+        analytic_on_trajectory,
+        single_stance_mask,
+        stride_bounds,
+    )
 
     a = run20.arrays
     bounds = [b for b in stride_bounds(a["stride"]) if a["stride"][b[0]] >= SETTLE_STRIDES]
-    if not bounds:
-        pytest.skip("no steady stride (the run fell)")
+    assert bounds
     p = a["actuator_force"] * a["actuator_velocity"]
     dt = a["t"][1] - a["t"][0]
     e_abs = np.mean([np.abs(p[s0:s1]).sum() * dt for s0, s1 in bounds])
     e_net = np.mean([p[s0:s1].sum() * dt for s0, s1 in bounds])
     assert run20.summary["energy_abs_J_per_stride"] == pytest.approx(e_abs, rel=1e-12)
     assert run20.summary["energy_net_J_per_stride"] == pytest.approx(e_net, rel=1e-12, abs=1e-9)
-    assert run20.summary["energy_pos_J_per_stride"] == pytest.approx(0.5 * (e_abs + e_net),
-                                                                     rel=1e-9)
+    if run20.robot == "II":
+        sel = single_stance_mask(a)
+        w_an = analytic_on_trajectory("II", a)["power"][sel].sum() * dt
+        w_mj = p[sel].sum(axis=1).sum() * dt
+        assert abs(w_an - w_mj) <= 0.1 * np.abs(p[sel]).sum() * dt
