@@ -269,20 +269,24 @@ class RunningTracker:
         contact sensors.
         """
         tab, g = self.table, self.gains
-        q, qd = self.paper_state(qpos, qvel, self.phase == STANCE)
+        q, qd_free = self.paper_state(qpos, qvel, False)
+        qd_pinned = qd_free.copy()
+        qd_pinned[:2] = 0.0
         if self.phase == STANCE:
-            self.tau, self.tau_rate = self._stance_tau(q, qd)
+            self.tau, self.tau_rate = self._stance_tau(q, qd_pinned)
             if self.tau >= tab.stance:  # the toe's own rates count for the COM velocity
-                self._liftoff(t, *self.paper_state(qpos, qvel, False))
+                self._liftoff(t, q, qd_free)
         if self.phase == FLIGHT:
             self.tau, self.tau_rate = max(tab.stance + (t - self.t_liftoff), tab.stance), 1.0
             late_enough = t - self.t_liftoff > 0.25 * (tab.stride - tab.stance)
             if late_enough and toe_force[1 - self.support] > g.touchdown_force:
-                self._touchdown(t)
-                q, qd = self.paper_state(qpos, qvel, True)
-                self.tau, self.tau_rate = self._stance_tau(q, qd)
+                self._touchdown(t)  # the legs are relabelled: the state anew
+                q, qd_free = self.paper_state(qpos, qvel, False)
+                qd_pinned = qd_free.copy()
+                qd_pinned[:2] = 0.0
+                self.tau, self.tau_rate = self._stance_tau(q, qd_pinned)
         pinned = self.phase == STANCE and toe_force[self.support] > g.pinned_force
-        q, qd = self.paper_state(qpos, qvel, pinned)
+        qd = qd_pinned if pinned else qd_free
         # an unloaded stance toe: no ground to turn the torso against, so relative joints only
         key = self.phase if pinned or self.phase == FLIGHT else JOINTS
         if key != self.output_key:  # entering another output set: blend from where it is
