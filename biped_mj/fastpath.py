@@ -174,7 +174,6 @@ class FastPath:
         self._w_ext = np.ones(N_COORD + 1)  # [wdd, 1]
         self._outputs: dict[bytes, tuple[Array, Array, Array]] = {}
         self._output_joint: dict[bytes, Array] = {}
-        self._joint_outputs = np.ascontiguousarray(model.joint_matrix[1:])
 
     # ------------------------------------------------------------------- state
     def _hip_rel(self, q: list[float], qd: list[float] | None) -> tuple[float, ...]:
@@ -314,23 +313,6 @@ class FastPath:
         wdd, gf = self._solve(q, qd, outputs, ydd, flight)
         return gf[_N_JOINT_W:], self._t @ wdd
 
-    def computed_torque(
-        self, q: Array, qd: Array, theta_dd: Array, flight: bool
-    ) -> Array:
-        """Joint torques (8,) (N m, N for slides; ``JOINT_NAMES`` order) that realise the
-        joint accelerations ``theta_dd`` (8,) with the passive coordinates following physics:
-        ``underactuated.computed_torque``'s first output."""
-        _, gf = self._solve(q, qd, self._joint_outputs, theta_dd, flight)
-        return gf[_N_JOINT_W:]
-
-    def computed_torque_full(
-        self, q: Array, qd: Array, theta_dd: Array, flight: bool
-    ) -> tuple[Array, Array, Array]:
-        """Joint torques (8,), the resulting paper qdd (11,) and the base force (2,) (stance:
-        ground force [F_t, F_n] on the toe, N): all of ``underactuated.computed_torque``."""
-        wdd, gf = self._solve(q, qd, self._joint_outputs, theta_dd, flight)
-        return gf[_N_JOINT_W:], self._t @ wdd, gf[:2]
-
     def output_to_joint(self, outputs: Array, dy: Array) -> Array:
         """Joint change (8,) that changes the outputs by ``dy`` (8,) with the toe rotation
         held: ``A[1:] [A[0]; H]^-1 [0; dy]`` with the matrix precomputed per H."""
@@ -366,24 +348,11 @@ class FastTable:
     def __init__(self, table: StrideTable) -> None:
         self.table = table
         self.dtau, self.stance, self.stride = table.dtau, table.stance, table.stride
-        self._shape = np.ascontiguousarray(
-            np.hstack([table.theta, table.theta_d, table.theta_dd])
-        )  # (n, 24)
-        self._last = len(table.theta) - 2
         k = int(round(table.stance / table.dtau)) + 1
         self._neg_psi = np.ascontiguousarray(-table.psi[:k])  # increasing in stance
         self._tau_grid = np.linspace(0.0, (k - 1) * table.dtau, k)
         self._k_slope = k - 2  # last interval of dpsi_dtau
         self._psi = table.psi.tolist()
-
-    def lookup(self, tau: float) -> tuple[Array, Array, Array]:
-        """theta, dtheta/dtau, d2theta/dtau2 (8,) each: ``StrideTable.lookup``."""
-        x = min(max(tau, 0.0), self.stride) / self.dtau
-        i = min(int(x), self._last)
-        f = x - i
-        a = self._shape[i]
-        row = a + f * (self._shape[i + 1] - a)
-        return row[:8], row[8:16], row[16:]
 
     def tau_of_psi(self, psi: float) -> float:
         """Stance time of the reference hip angle ``psi``: ``StrideTable.tau_of_psi``."""

@@ -115,7 +115,7 @@ class GaitProblem:
         self.shooter = StrideShooter(self.robot, self.n_knots, self.dt)
         self.model = self.shooter.model
         self.bw = self.model.total_mass * PARAMS.g  # N, body weight
-        self.length = self.shooter.speed * self.shooter.stride  # m, stride length
+        self.length = PARAMS.run.stride_length  # m
         t = self.shooter.t
         self.stance = self.shooter.phase == 0
         self.mid_swing = (t > 0.2 * t[-1]) & (t < 0.75 * t[-1])

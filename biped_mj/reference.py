@@ -1,11 +1,12 @@
 """A stride of a gait as a lookup table for a tracker: shape, phase variable and full state.
 
 The table is sampled on a uniform grid of stride time tau in [0, T] (stance [0, T_s], flight
-after), in paper coordinates with links 1-3 the support leg. Besides the joint shape theta(tau)
-(``model.JOINT_NAMES`` order) it holds the stance phase variable: the angle psi of the line from
-the support toe to the hip, measured like a link angle (from the vertical, counter-clockwise),
-which decreases monotonically while the body vaults over the toe. A tracker indexes the shape by
-psi in stance (so it never fights the passive rotation) and by time in flight (ballistic).
+after), in paper coordinates with links 1-3 the support leg (q, qd, qdd; a tracker forms its
+outputs from them). Besides the state it holds the stance phase variable: the angle psi of
+the line from the support toe to the hip, measured like a link angle (from the vertical,
+counter-clockwise), which decreases monotonically while the body vaults over the toe. A
+tracker indexes its reference by psi in stance (so it never fights the passive rotation) and
+by time in flight (ballistic).
 """
 
 from __future__ import annotations
@@ -46,9 +47,6 @@ class StrideTable:
     q: Array  # (n, 11) paper coordinates
     qd: Array
     qdd: Array
-    theta: Array  # (n, 8) joint shape
-    theta_d: Array  # d theta / d tau
-    theta_dd: Array
     psi: Array  # (n,) stance phase variable (rad), meaningful for tau <= stance
 
     @classmethod
@@ -60,18 +58,8 @@ class StrideTable:
         tau = np.linspace(0.0, stride, n)
         # t = T belongs to the next stride (legs relabelled): take its left limit
         q, qd, qdd = sample(np.minimum(tau, stride - 1e-9))
-        a = model.joint_matrix[1:]
-        theta, theta_d, theta_dd = q[:, 2:] @ a.T, qd[:, 2:] @ a.T, qdd[:, 2:] @ a.T
         psi, _ = hip_angle(model, q, qd)
-        return cls(stride / (n - 1), stance, stride, q, qd, qdd, theta, theta_d, theta_dd, psi)
-
-    def lookup(self, tau: float) -> tuple[Array, Array, Array]:
-        """theta, dtheta/dtau, d2theta/dtau2 at stride time ``tau`` (held beyond the ends)."""
-        x = min(max(tau, 0.0), self.stride) / self.dtau
-        i = min(int(x), len(self.theta) - 2)
-        f = x - i
-        lerp = lambda a: a[i] + f * (a[i + 1] - a[i])  # noqa: E731
-        return lerp(self.theta), lerp(self.theta_d), lerp(self.theta_dd)
+        return cls(stride / (n - 1), stance, stride, q, qd, qdd, psi)
 
     def tau_of_psi(self, psi: float) -> float:
         """Stance time whose reference hip angle equals ``psi`` (psi decreases in stance)."""

@@ -1,12 +1,14 @@
-"""Accelerations and torques of the underactuated biped for a commanded joint acceleration.
+"""Accelerations and torques of the underactuated biped for commanded output accelerations.
 
-With the 8 joint accelerations theta_dd commanded, the remaining coordinates follow from the
+With 8 actuated outputs commanded (the joints, or joints with an absolute angle in place of
+one), the remaining coordinates follow from the
 rows of the equations of motion that no actuator drives: in stance the toe rotation
 theta_toe = -q1 (a point contact transmits no moment), in flight the base (x_b, y_b) and
 theta_toe (no external force or moment). Write q[2:] = C [theta_toe, theta]; with E the passive
 directions in q-space, E^T (M (E z_p + qdd_act) + h) = 0 gives z_p, and the joint torques are the
 actuated rows. This is the exact computed torque of a point-footed biped, used both to integrate
-gaits (``stride``) and by the tracker (``controllers.tracker``).
+gaits (``stride``: ``passive_accelerations``) and, through its single-sample twin in
+``fastpath``, by the tracker (``controllers.tracker``).
 """
 
 from __future__ import annotations
@@ -44,23 +46,6 @@ def passive_accelerations(model: Biped, q: Array, qd: Array, qdd_act: Array, fli
     return np.linalg.solve(np.stack(cols, axis=-1), rhs[..., None])[..., 0]
 
 
-def computed_torque(
-    model: Biped, q: Array, qd: Array, theta_dd: Array, flight: bool
-) -> tuple[Array, Array, Array]:
-    """Joint torques (N, 8) that realise joint accelerations ``theta_dd`` (N, 8), with the
-    resulting qdd (N, 11) and the external force at the base (N, 2) (stance: ground force)."""
-    q, qd = np.atleast_2d(q), np.atleast_2d(qd)
-    theta_dd = np.atleast_2d(theta_dd)
-    c_full = np.linalg.inv(model.joint_matrix)
-    qdd = np.zeros_like(q)
-    qdd[:, 2:] = theta_dd @ c_full[:, 1:].T
-    z = passive_accelerations(model, q, qd, qdd, flight)
-    qdd += z @ passive_directions(model, flight)
-    gf = model.generalized_forces(q, qd, qdd, "flight")
-    tau, _ = model.joint_torques(gf[:, 2:])
-    return tau, qdd, gf[:, :2]
-
-
 def output_computed_torque(
     model: Biped, q: Array, qd: Array, outputs: Array, ydd: Array, flight: bool
 ) -> tuple[Array, Array]:
@@ -69,8 +54,8 @@ def output_computed_torque(
 
     The unknown qdd (11) solves, stacked: outputs qdd[2:] = ydd (8 rows); the passive rows
     E^T (M qdd + h) = 0 (stance: the toe, flight: base and toe); in stance qdd[:2] = 0. With
-    outputs = the joint matrix this is ``computed_torque``; other choices (an absolute torso
-    or leg angle as an output) let a tracker hold what the joints alone cannot.
+    outputs = the joint matrix, ydd are the joint accelerations themselves; other choices (an
+    absolute torso or leg angle as an output) let a tracker hold what the joints alone cannot.
     """
     q = np.asarray(q, dtype=float)[None]
     qd = np.asarray(qd, dtype=float)[None]

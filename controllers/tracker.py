@@ -73,9 +73,6 @@ class TrackerGains:
     late_fade: float = 0.0  # s, fade of the landing accelerations after a late touchdown (0: step)
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
-    torso_output: bool = True  # stance: the torso's absolute angle replaces the stance hip
-    leg_output: bool = True  # flight: the swing leg's absolute angle replaces the swing hip
-    flight_torso_output: bool = True  # flight: the torso's absolute angle replaces hip_s
 
 
 # Per-robot defaults. Robot I's landing leg moves fast at touchdown and its knee barely moves
@@ -115,15 +112,11 @@ class RunningTracker:
         self.kd = 2.0 * self.gains.zeta * self.gains.omega
         a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
         self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
-        if self.gains.torso_output:
-            self.outputs[STANCE][HIP_S] = 0.0
-            self.outputs[STANCE][HIP_S, 6] = -1.0  # torso: -q7 (MuJoCo's pitch sign)
-        if self.gains.leg_output:
-            self.outputs[FLIGHT][HIP_W] = 0.0
-            self.outputs[FLIGHT][HIP_W, 3] = -1.0  # swing thigh / leg: -q4
-        if self.gains.flight_torso_output:  # the trailing hip absorbs the angular momentum
-            self.outputs[FLIGHT][HIP_S] = 0.0
-            self.outputs[FLIGHT][HIP_S, 6] = -1.0
+        for phase, row, col_q in ((STANCE, HIP_S, 6), (FLIGHT, HIP_W, 3), (FLIGHT, HIP_S, 6)):
+            # an absolute angle in place of a hip joint: -q7 (torso) or -q4 (swing leg), in
+            # MuJoCo's pitch sign; in flight the trailing hip absorbs the angular momentum
+            self.outputs[phase][row] = 0.0
+            self.outputs[phase][row, col_q] = -1.0
         self.outputs[JOINTS] = a
         # reference outputs on the table's grid, and their tau-derivatives
         self.y_ref = {

@@ -20,7 +20,7 @@ from biped_mj.fastpath import FastPath, FastTable
 from biped_mj.model import N_COORD, Biped
 from biped_mj.reference import hip_angle
 from biped_mj.rollout import stride_table
-from biped_mj.underactuated import computed_torque, output_computed_torque
+from biped_mj.underactuated import output_computed_torque
 
 N = 60
 TOL = 1e-10
@@ -94,29 +94,6 @@ def test_mass_matrix_and_bias_in_joint_coordinates(fast: FastPath) -> None:
     assert rel_err(np.array([g[1] for g in got]), h_ref) <= TOL
 
 
-@pytest.mark.parametrize("phase", PHASES)
-def test_computed_torque_equals_underactuated(fast: FastPath, phase: str) -> None:
-    model = fast.model
-    q, qd, _ = random_states(model.robot, N, seed=66, phase=phase)
-    theta_dd = np.random.default_rng(67).normal(0.0, 30.0, (N, 8))  # rad/s^2 (m/s^2 slides)
-    flight = phase == "flight"
-    tau_ref, qdd_ref, force_ref = computed_torque(model, q, qd, theta_dd, flight)
-    got = [fast.computed_torque_full(q[i], qd[i], theta_dd[i], flight) for i in range(N)]
-    tau = np.array([g[0] for g in got])
-    assert rel_err(tau, tau_ref) <= TOL
-    assert rel_err(np.array([g[1] for g in got]), qdd_ref) <= TOL
-    # the base force: the ground force in stance; in flight it is zero by construction, so
-    # compare it on the scale of the body weight rather than relative to itself
-    weight = model.total_mass * model.params.g
-    force = np.array([g[2] for g in got])
-    if flight:
-        assert np.abs(force).max() <= TOL * weight
-    else:
-        assert rel_err(force, force_ref) <= TOL
-    only_tau = np.array([fast.computed_torque(q[i], qd[i], theta_dd[i], flight) for i in range(N)])
-    assert np.array_equal(only_tau, tau)
-
-
 def _output_sets(model: Biped) -> list[np.ndarray]:
     """Output matrices H (8, 9) of y = H q[2:]: the joints; the joints with one row replaced
     by an absolute angle (torso -q7 for the support hip, swing leg -q4 for the swing hip, as
@@ -162,13 +139,11 @@ def test_dependent_outputs_are_a_value_error(fast: FastPath) -> None:
         fast.output_computed_torque(x, x, h[:7], np.zeros(8), True)
 
 
-def test_table_lookups_equal_stride_table(robot: str) -> None:
+def test_phase_lookups_equal_stride_table(robot: str) -> None:
     table = stride_table(robot, "paper")
     fast = FastTable(table)
     rng = np.random.default_rng(68)
     for tau in np.concatenate([rng.uniform(-0.05, table.stride + 0.05, 50), [0.0, table.stride]]):
-        for a, b in zip(fast.lookup(float(tau)), table.lookup(float(tau)), strict=True):
-            assert np.allclose(a, b, rtol=1e-15, atol=0.0)
         assert fast.dpsi_dtau(float(tau)) == pytest.approx(table.dpsi_dtau(float(tau)), 1e-15)
     k = int(round(table.stance / table.dtau))
     lo, hi = table.psi[k], table.psi[0]  # psi decreases through stance
