@@ -5,6 +5,15 @@ a consistent sample: the state, the control, and the actuator forces, contact se
 that this state and control produce (``mj_step1``, controller, ``mj_step2``; everything is
 recorded before the integration moves the state on). ``run_cli`` is ``biped-mj run``.
 
+Two stepping loops do the same thing: ``ClosedLoop.step`` in Python, for any controller with
+the ``control(t, qpos, qvel, toe_force)`` interface, and a compiled loop (``numba``) for the
+project's tracker, whose control law is itself a kernel (``controllers.tracker.control_k``). The
+compiled loop calls ``mj_step1`` and ``mj_step2`` of the MuJoCo library that the ``mujoco``
+package ships, through ``ctypes`` on the ``MjModel`` and ``MjData`` addresses, and reads and
+writes the MjData's arrays through numpy views of their buffers, so a physics step has no Python
+in it; ``simulate`` runs it in chunks of ``CHUNK_STEPS`` steps to drive the progress bar. Both
+loops give identical logs (``tests/test_compiled_loop.py``).
+
 A run ends early, as a result and not a crash, on a fall: any floor contact by a geom other
 than a toe, or the hip below ``FALL_HIP_HEIGHT``. A MuJoCo instability (NaN, a warning) raises
 ``SimulationError`` with the time and the state; it is never written out as data.
@@ -12,13 +21,20 @@ than a toe, or the hip below ``FALL_HIP_HEIGHT``. A MuJoCo instability (NaN, a w
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 from tqdm import tqdm
 
@@ -29,8 +45,10 @@ from biped_mj.mjcf import mjcf_path
 from biped_mj.model import Biped
 from biped_mj.params import PARAMS, check_robot
 from biped_mj.reference import StrideTable
+from controllers.tracker import FLIGHT, control_k, event_room, stride_phase_support
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 FLIGHT_PHASE = 1  # the ``phase`` column of the logs: 0 stance, 1 flight (DESIGN.md section 5)
 FALL_HIP_HEIGHT = 0.5  # m: a hip this low is a fall (standing hip height is ~1.11 m)
@@ -102,12 +120,68 @@ class Rollout:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
-def _toe_geoms(m: mujoco.MjModel) -> tuple[int, int, int]:
-    return (
-        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor"),
-        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "toe_l"),
-        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "toe_r"),
+class FloorGeoms(NamedTuple):
+    """The geoms that can touch the floor plane (toes first), as spheres and capsules."""
+
+    floor: int  # geom id of the floor plane
+    ids: IntArray  # (k,): geom ids, ids[0] toe_l, ids[1] toe_r
+    radius: Array  # (k,): m
+    half_length: Array  # (k,): m, capsule half-length (0 for a sphere)
+    margin: Array  # (k,): m, contact margin of the pair
+
+
+def floor_geoms(m: mujoco.MjModel) -> FloorGeoms:
+    """Every geom whose contype/conaffinity lets it collide with the floor (all spheres or
+    capsules in these models; anything else is refused)."""
+    name = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)  # noqa: E731
+    floor, toes = name("floor"), [name("toe_l"), name("toe_r")]
+    others = [
+        g for g in range(m.ngeom)
+        if g != floor and g not in toes and (
+            (m.geom_contype[g] & m.geom_conaffinity[floor])
+            or (m.geom_contype[floor] & m.geom_conaffinity[g])
+        )
+    ]
+    ids = np.array(toes + others, dtype=np.int64)
+    kinds = {int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
+    bad = [g for g in ids if int(m.geom_type[g]) not in kinds]
+    if bad:
+        raise ValueError(f"floor contact rule covers spheres and capsules, not geom {bad[0]}")
+    is_capsule = m.geom_type[ids] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    return FloorGeoms(
+        floor=int(floor), ids=ids, radius=m.geom_size[ids, 0].copy(),
+        half_length=np.where(is_capsule, m.geom_size[ids, 1], 0.0),
+        margin=np.maximum(m.geom_margin[ids], m.geom_margin[floor]),
     )
+
+
+@njit(cache=True)
+def floor_touch(fg: FloorGeoms, geom_xpos: Array, geom_xmat: Array, touch: NDArray[np.bool_]) -> int:
+    """After ``mj_step1``: whether each toe touches the floor (into ``touch`` (2,)), and the
+    first other geom that does (-1 if none).
+
+    MuJoCo's own plane-sphere and plane-capsule tests: a sphere touches when its centre is at
+    most radius + margin from the plane; a capsule when either end sphere does
+    (``tests/test_compiled_loop.py`` checks this against MuJoCo's contact list).
+    """
+    f = fg.floor
+    nx, ny, nz = geom_xmat[f, 2], geom_xmat[f, 5], geom_xmat[f, 8]  # plane normal: z axis
+    px, py, pz = geom_xpos[f, 0], geom_xpos[f, 1], geom_xpos[f, 2]
+    hit = -1
+    for k in range(fg.ids.size):
+        g = fg.ids[k]
+        cx, cy, cz = geom_xpos[g, 0] - px, geom_xpos[g, 1] - py, geom_xpos[g, 2] - pz
+        centre = nx * cx + ny * cy + nz * cz
+        h = fg.half_length[k]
+        if h > 0.0:  # capsule axis: the geom's z axis
+            along = h * abs(nx * geom_xmat[g, 2] + ny * geom_xmat[g, 5] + nz * geom_xmat[g, 8])
+            centre -= along
+        on = centre - fg.radius[k] <= fg.margin[k]
+        if k < 2:
+            touch[k] = on
+        elif on and hit < 0:
+            hit = g
+    return hit
 
 
 START_FRACTION = 0.5  # a run starts this far into the reference stance (the toe loaded)
@@ -154,7 +228,7 @@ class ClosedLoop:
         limits = self.m.actuator_ctrlrange[:, 1].copy()
         self.ctl = (controller_factory or RunningTracker)(self.model, self.table, limits)
         m = self.m
-        self.floor, self.toe_l, self.toe_r = _toe_geoms(m)
+        self.floor_geoms = floor_geoms(m)
         self.torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
         self.grf_adr = [
             int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"grf_{s}")])
@@ -181,23 +255,13 @@ class ClosedLoop:
         qpos, qvel = initial_state(self.bridge, self.table, PARAMS.contact.toe_radius, rng)
         self.set_state(qpos, qvel)
 
-    def _touch(self) -> Array:
-        d, touch = self.d, np.zeros(2, dtype=bool)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if self.floor not in (g1, g2):
-                continue
-            other = g2 if g1 == self.floor else g1
-            if other == self.toe_l:
-                touch[0] = True
-            elif other == self.toe_r:
-                touch[1] = True
-            else:
-                self.fell = True
-                self.reason = "floor contact by " + str(
-                    mujoco.mj_id2name(self.m, mujoco.mjtObj.mjOBJ_GEOM, other)
-                )
+    def _touch(self) -> NDArray[np.bool_]:
+        """Toe contacts (2,) after ``mj_step1``; sets ``fell`` on any other floor contact."""
+        touch = np.zeros(2, dtype=bool)
+        hit = floor_touch(self.floor_geoms, self.d.geom_xpos, self.d.geom_xmat, touch)
+        if hit >= 0:
+            self.fell = True
+            self.reason = _contact_reason(self.m, hit)
         return touch
 
     def step(self) -> bool:
@@ -221,53 +285,242 @@ class ClosedLoop:
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or (
             d.warning.number.any()
         ):
-            warn = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
-            raise SimulationError(
-                f"MuJoCo became unstable at t = {self.t:.4f} s (warnings: "
-                f"{', '.join(warn) or 'none'}); state before the step: qpos = "
-                f"{np.array2string(self.qpos, precision=4)}, qvel = "
-                f"{np.array2string(self.qvel, precision=4)}"
-            )
+            raise _instability(d, self.t, self.qpos, self.qvel)
         return True
 
 
-def simulate(
-    robot: str,
-    gait: str = "consistent",
-    strides: int = 20,
-    push: Push | None = None,
-    seed: int | None = 0,
-    controller_factory: Callable[..., Any] | None = None,
-    progress: bool = True,
-    max_time: float | None = None,
-) -> Rollout:
-    """Run ``strides`` strides closed loop; returns the per-step log and the summary."""
-    loop = ClosedLoop(robot, gait, controller_factory)
-    loop.start(seed)
+def _contact_reason(m: mujoco.MjModel, geom: int) -> str:
+    return "floor contact by " + str(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, geom))
+
+
+def _instability(d: mujoco.MjData, t: float, qpos: Array, qvel: Array) -> SimulationError:
+    warn = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
+    return SimulationError(
+        f"MuJoCo became unstable at t = {t:.4f} s (warnings: {', '.join(warn) or 'none'}); "
+        f"state before the step: qpos = {np.array2string(qpos, precision=4)}, qvel = "
+        f"{np.array2string(qvel, precision=4)}"
+    )
+
+
+# ------------------------------------------------------------------------ compiled loop
+CHUNK_STEPS = 250  # physics steps per call of the compiled loop (progress bar updates)
+
+
+class _Views(NamedTuple):
+    """numpy views of one MjData's buffers (valid while that MjData lives)."""
+
+    qpos: Array
+    qvel: Array
+    qacc: Array
+    ctrl: Array
+    actuator_force: Array
+    actuator_velocity: Array
+    sensordata: Array
+    xfrc_applied: Array
+    geom_xpos: Array
+    geom_xmat: Array
+    subtree_linvel: Array
+    warning_number: NDArray[np.int32]
+
+
+class _Log(NamedTuple):
+    """The per-step log arrays (``simulate``)."""
+
+    t: Array
+    qpos: Array
+    qvel: Array
+    qacc: Array
+    ctrl: Array
+    ref_joint: Array
+    actuator_force: Array
+    actuator_velocity: Array
+    grf: Array
+    contact: NDArray[np.bool_]
+    phase: NDArray[np.int8]
+    stride: NDArray[np.int32]
+    support: NDArray[np.int8]
+
+
+class _Setup(NamedTuple):
+    """Constants of one compiled run."""
+
+    step1: int  # address of mj_step1
+    step2: int  # address of mj_step2
+    model_address: int
+    data_address: int
+    floor: FloorGeoms
+    grf_adr: IntArray  # (2,): first sensordata index of each toe's force sensor
+    torso: int
+    timestep: float  # s
+    push_stride: int  # -1: no push
+    push_force: Array  # (2,): N, x and z, while the push lasts
+    push_duration: float  # s
+
+
+# _Loop.vi slots: steps logged, waiting for the push apex, fall (0 none, 1 geom, 2 hip),
+# the geom of a fall, MuJoCo unstable
+_N, _APEX_WAIT, _FELL, _FALL_GEOM, _UNSTABLE = range(5)
+# _Loop.vf slots: time, push window start and end
+_TIME, _PUSH_T0, _PUSH_T1 = range(3)
+
+
+@intrinsic
+def _call_c(typingctx, fn, model, data):  # noqa: ANN001, ANN202, ARG001
+    """Call the C function at address ``fn`` as ``void fn(const mjModel*, mjData*)`` with the
+    two addresses (integers) from compiled code; cacheable, unlike a ctypes global."""
+    sig = types.void(fn, model, data)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202, ARG001
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@functools.cache
+def _mujoco_step_functions() -> tuple[int, int]:
+    """Addresses of ``mj_step1`` and ``mj_step2`` in the MuJoCo library that the ``mujoco``
+    package ships (the one its bindings load)."""
+    lib_dir = Path(mujoco.__file__).parent
+    paths = sorted(lib_dir.glob("libmujoco.so*")) + sorted(lib_dir.glob("libmujoco*.dylib"))
+    if not paths:
+        raise RuntimeError(f"no MuJoCo shared library next to {mujoco.__file__}")
+    lib = ctypes.CDLL(str(paths[0]))
+    return tuple(int(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value)  # type: ignore[return-value]
+                 for n in ("mj_step1", "mj_step2"))
+
+
+@njit(cache=True)
+def _run_loop(su, v, log, c, st, vi, vf, n_stop, stride_stop, room):  # noqa: ANN001, ANN202
+    """Step until ``n_stop`` steps are logged, the stride counter reaches ``stride_stop``,
+    the event log has fewer than ``room`` free slots, a fall, or an instability."""
+    toe_force = np.zeros(2)
+    touch = np.zeros(2, dtype=np.bool_)
+    ctrl = np.zeros(8)
+    n, t = vi[_N], vf[_TIME]
+    fn0, fn1 = su.grf_adr[0] + 2, su.grf_adr[1] + 2
+    while n < n_stop:
+        stride, phase, _ = stride_phase_support(st)
+        if stride >= stride_stop or event_room(st) < room:
+            break
+        # a push: at the apex (COM vertical velocity turns negative) of the chosen flight
+        rising = v.subtree_linvel[su.torso, 2] > 0.0
+        if vi[_APEX_WAIT] == 1 and stride == su.push_stride and phase == FLIGHT and not rising:
+            vf[_PUSH_T0], vf[_PUSH_T1] = t, t + su.push_duration
+            vi[_APEX_WAIT] = 0
+        on = vf[_PUSH_T0] <= t < vf[_PUSH_T1]
+        # contact sensors of the previous step (acceleration stage, so one step old)
+        toe_force[0], toe_force[1] = v.sensordata[fn0], v.sensordata[fn1]
+        _call_c(su.step1, su.model_address, su.data_address)
+        hit = floor_touch(su.floor, v.geom_xpos, v.geom_xmat, touch)
+        for k in range(2):
+            if not touch[k]:
+                toe_force[k] = 0.0
+        if hit >= 0:
+            vi[_FELL], vi[_FALL_GEOM] = 1, hit
+            break
+        if v.qpos[1] < FALL_HIP_HEIGHT:
+            vi[_FELL] = 2
+            break
+        log.t[n] = t
+        log.qpos[n] = v.qpos
+        log.qvel[n] = v.qvel
+        control_k(c, st, t, v.qpos, v.qvel, toe_force, ctrl)
+        v.ctrl[:] = ctrl
+        v.xfrc_applied[su.torso, 0] = su.push_force[0] if on else 0.0
+        v.xfrc_applied[su.torso, 2] = su.push_force[1] if on else 0.0
+        _call_c(su.step2, su.model_address, su.data_address)
+        t += su.timestep  # MuJoCo's own time update
+        finite = True
+        for k in range(v.qpos.size):
+            finite = finite and math.isfinite(v.qpos[k])
+        for k in range(v.qvel.size):
+            finite = finite and math.isfinite(v.qvel[k])
+        if not finite or v.warning_number.max() > 0:
+            vi[_UNSTABLE] = 1
+            break
+        stride, phase, support = stride_phase_support(st)
+        log.ctrl[n] = ctrl
+        log.ref_joint[n] = st.reference_mj
+        log.phase[n] = phase
+        log.stride[n] = stride
+        log.support[n] = support
+        log.qacc[n] = v.qacc
+        log.actuator_force[n] = v.actuator_force
+        log.actuator_velocity[n] = v.actuator_velocity
+        for k in range(2):
+            a = su.grf_adr[k]
+            for j in range(3):
+                log.grf[n, k, j] = v.sensordata[a + j]
+            log.contact[n, k] = log.grf[n, k, 2] > CONTACT_FORCE_MIN
+        n += 1
+    vi[_N], vf[_TIME] = n, t
+
+
+
+def _views(d: mujoco.MjData) -> _Views:
+    return _Views(
+        d.qpos, d.qvel, d.qacc, d.ctrl, d.actuator_force, d.actuator_velocity, d.sensordata,
+        d.xfrc_applied, d.geom_xpos, d.geom_xmat, d.subtree_linvel, d.warning.number,
+    )
+
+
+def _simulate_compiled(
+    loop: ClosedLoop, log: _Log, n_max: int, strides: int, push: Push | None, bar: tqdm
+) -> tuple[int, float]:
+    """``simulate``'s stepping with the compiled loop; returns the steps logged and the wall
+    time of the stepping (s; the loop's compilation, before it, not counted)."""
     m, d, ctl = loop.m, loop.d, loop.ctl
-    horizon = max_time if max_time is not None else (strides + 1) * loop.table.stride * 1.5
-    n_max = int(np.ceil(horizon / m.opt.timestep))
-    log = {
-        "t": np.zeros(n_max),
-        "qpos": np.zeros((n_max, m.nq)),
-        "qvel": np.zeros((n_max, m.nv)),
-        "qacc": np.zeros((n_max, m.nv)),
-        "ctrl": np.zeros((n_max, m.nu)),
-        "ref_joint": np.zeros((n_max, m.nu)),
-        "actuator_force": np.zeros((n_max, m.nu)),
-        "actuator_velocity": np.zeros((n_max, m.nu)),
-        "grf": np.zeros((n_max, 2, 3)),
-        "contact": np.zeros((n_max, 2), dtype=bool),
-        "phase": np.zeros(n_max, dtype=np.int8),
-        "stride": np.zeros(n_max, dtype=np.int32),
-        "support": np.zeros(n_max, dtype=np.int8),
-    }
+    step1, step2 = _mujoco_step_functions()
+    su = _Setup(
+        step1=step1, step2=step2, model_address=int(m._address), data_address=int(d._address), floor=loop.floor_geoms,
+        grf_adr=np.array(loop.grf_adr, dtype=np.int64), torso=int(loop.torso),
+        timestep=float(m.opt.timestep), push_stride=-1 if push is None else push.stride,
+        push_force=np.zeros(2) if push is None else np.array(
+            [push.impulse_x / push.duration, push.impulse_z / push.duration]),
+        push_duration=0.0 if push is None else push.duration,
+    )
+    vi = np.zeros(5, dtype=np.int64)
+    vi[_APEX_WAIT] = push is not None
+    vf = np.array([d.time, np.inf, -np.inf])
+    run, views = _run_loop, _views(d)
+    d.xfrc_applied[:] = 0.0
+    room = 8
+    ctl.ensure_event_room(2 * room)
+    run(su, views, log, ctl.consts, ctl.state, vi, vf, 0, strides, room)  # compiles; no step
+    wall0 = time.perf_counter()
+    while vi[_N] < n_max and ctl.stride < strides and not vi[_FELL]:
+        ctl.ensure_event_room(2 * room)
+        run(su, views, log, ctl.consts, ctl.state, vi, vf, min(int(vi[_N]) + CHUNK_STEPS, n_max),
+            strides, room)
+        if vi[_UNSTABLE]:
+            n = int(vi[_N])
+            raise _instability(d, float(log.t[n]), log.qpos[n], log.qvel[n])
+        if ctl.stride > bar.n:
+            bar.update(ctl.stride - bar.n)
+    wall = time.perf_counter() - wall0
+    if vi[_FELL]:
+        loop.fell = True
+        loop.reason = (_contact_reason(m, int(vi[_FALL_GEOM])) if vi[_FELL] == 1
+                       else f"hip below {FALL_HIP_HEIGHT} m")
+    return int(vi[_N]), wall
+
+
+def _simulate_python(
+    loop: ClosedLoop, log: dict[str, Any], n_max: int, strides: int, push: Push | None,
+    bar: tqdm,
+) -> tuple[int, float]:
+    """``simulate``'s stepping with ``ClosedLoop.step``, for any controller object; returns
+    the steps logged and the wall time of the stepping (s)."""
+    d, ctl = loop.d, loop.ctl
+    wall0 = time.perf_counter()
     push_window: tuple[float, float] | None = None
     apex_wait = push is not None
-    bar = tqdm(total=strides, desc=f"run robot {robot}", disable=not progress, leave=False)
     n = 0
     adr = loop.grf_adr
-    wall0 = time.perf_counter()
     while n < n_max and ctl.stride < strides:
         # a push: at the apex (COM vertical velocity turns negative) of the chosen flight
         rising = d.subtree_linvel[loop.torso][2] > 0.0
@@ -297,7 +550,49 @@ def simulate(
         n += 1
         if ctl.stride > bar.n:
             bar.update(ctl.stride - bar.n)
-    wall = time.perf_counter() - wall0
+    return n, time.perf_counter() - wall0
+
+
+def simulate(
+    robot: str,
+    gait: str = "consistent",
+    strides: int = 20,
+    push: Push | None = None,
+    seed: int | None = 0,
+    controller_factory: Callable[..., Any] | None = None,
+    progress: bool = True,
+    max_time: float | None = None,
+    compiled: bool = True,
+) -> Rollout:
+    """Run ``strides`` strides closed loop; returns the per-step log and the summary.
+
+    ``compiled``: step with the compiled loop when the controller has a kernel (the tracker);
+    False forces ``ClosedLoop.step`` (same results, slower)."""
+    loop = ClosedLoop(robot, gait, controller_factory)
+    loop.start(seed)
+    m, d, ctl = loop.m, loop.d, loop.ctl
+    horizon = max_time if max_time is not None else (strides + 1) * loop.table.stride * 1.5
+    n_max = int(np.ceil(horizon / m.opt.timestep))
+    log = {
+        "t": np.zeros(n_max),
+        "qpos": np.zeros((n_max, m.nq)),
+        "qvel": np.zeros((n_max, m.nv)),
+        "qacc": np.zeros((n_max, m.nv)),
+        "ctrl": np.zeros((n_max, m.nu)),
+        "ref_joint": np.zeros((n_max, m.nu)),
+        "actuator_force": np.zeros((n_max, m.nu)),
+        "actuator_velocity": np.zeros((n_max, m.nu)),
+        "grf": np.zeros((n_max, 2, 3)),
+        "contact": np.zeros((n_max, 2), dtype=bool),
+        "phase": np.zeros(n_max, dtype=np.int8),
+        "stride": np.zeros(n_max, dtype=np.int32),
+        "support": np.zeros(n_max, dtype=np.int8),
+    }
+    bar = tqdm(total=strides, desc=f"run robot {robot}", disable=not progress, leave=False)
+    if compiled and hasattr(ctl, "consts") and hasattr(ctl, "state"):  # the tracker's kernel
+        n, wall = _simulate_compiled(loop, _Log(**log), n_max, strides, push, bar)
+    else:
+        n, wall = _simulate_python(loop, log, n_max, strides, push, bar)
     bar.close()
     arrays = {k: v[:n] for k, v in log.items()}
     q, qd, qdd = loop.bridge.from_mujoco(

@@ -37,25 +37,50 @@ Method:
 The toe counts as pinned only in stance and while its contact force holds; otherwise the
 computed torque uses the flight model (no ground force). Torques are clipped to the actuator
 limits (the MJCF's ctrlrange, from ``biped_mj.params.Actuation``).
+
+Implementation: the whole per-step law is one ``numba`` kernel, ``control_k``, on the constant
+arrays of ``TrackerConsts`` and the mutable ``TrackerState`` (phase, support, stride, blend,
+corrections, event log); ``RunningTracker`` builds both and wraps the kernel for Python callers,
+and ``biped_mj.rollout`` calls the kernel from its compiled stepping loop.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from biped_mj.bridge import Bridge
-from biped_mj.fastpath import FastPath, FastTable
+from biped_mj.fastpath import (
+    DynamicsData,
+    FastPath,
+    FastTable,
+    TableData,
+    computed_torque_k,
+    dpsi_dtau_k,
+    hip_angle_k,
+    paper_state_k,
+    point_rel,
+    tau_of_psi_k,
+)
 from biped_mj.model import Biped
 from biped_mj.reference import StrideTable
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 STANCE, FLIGHT = 0, 1
 JOINTS = 2  # output set of relative joints only (a stance toe that carries no load)
 HIP_S, HIP_W, KNEE_W = 2, 3, 4  # rows of model.JOINT_NAMES
+EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
+# TrackerState.si slots
+_PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS = range(7)
+# TrackerState.sf slots
+_T_LIFTOFF, _T_TOUCHDOWN, _TAU, _TAU_RATE, _BLEND_TB = range(5)
 
 
 @dataclass(frozen=True)
@@ -84,6 +109,94 @@ ROBOT_GAINS = {
 }
 
 
+class TrackerConsts(NamedTuple):
+    """Everything constant the kernel reads: model and table arrays, references, gains."""
+
+    dyn: DynamicsData
+    tab: TableData
+    outputs: Array  # (3, 8, 9): output matrices H of STANCE, FLIGHT, JOINTS (y = H q[2:])
+    basis_p: Array  # (3, 9, 8): right inverse of each H (``FastPath.output_basis``)
+    basis_n: Array  # (3, 9): null vector of each H
+    out_joint: Array  # (3, 8, 8): output change -> joint change (``output_to_joint_matrix``)
+    y_ref: Array  # (3, 3, n, 8): per output set, the reference and its two tau-derivatives
+    reach_dir: Array  # (8,): output change lowering the swing toe by 1 m at the landing pose
+    limits: Array  # (8,): N m or N, MuJoCo actuator order
+    v_ref_liftoff: Array  # (2,): reference COM velocity at lift-off, m/s
+    h_ref_liftoff: float  # m, reference COM height above the toe at lift-off
+    stance: float  # s
+    stride: float  # s
+    psi0: float  # rad, reference psi at touchdown
+    kp: float  # 1/s^2
+    kd: float  # 1/s
+    k_speed: float
+    k_flight_height: float
+    blend_time: float
+    late_reach_speed: float
+    late_fade: float
+    touchdown_force: float
+    pinned_force: float
+    early_extrapolate: bool
+
+
+class TrackerState(NamedTuple):
+    """The tracker's mutable state (``_PHASE``.. and ``_T_LIFTOFF``.. name the slots)."""
+
+    si: IntArray  # (7,): phase, support, stride, output set, blend pending, blend on, events
+    sf: Array  # (5,): t lift-off, t touchdown (s), tau (s), tau rate, blend time (s)
+    correction: Array  # (8,): flight correction of the outputs
+    blend_e0: Array  # (8,): output error at the blend start
+    blend_e1: Array  # (8,): output rate error at the blend start
+    liftoff_dv: Array  # (2,): COM velocity error at the last lift-off, m/s
+    reference_mj: Array  # (8,): last joint reference, MuJoCo joint order
+    ev_kind: IntArray  # (capacity,): event codes (``EVENT_NAMES``)
+    ev_t: Array  # (capacity,): event times, s
+    q: Array  # scratch (11,)
+    qd_free: Array  # scratch (11,)
+    qd_pinned: Array  # scratch (11,)
+    work: Array  # scratch (8, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces
+
+
+def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
+    """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
+    st = TrackerState(
+        si=np.zeros(7, dtype=np.int64), sf=np.zeros(5), correction=np.zeros(8),
+        blend_e0=np.zeros(8), blend_e1=np.zeros(8), liftoff_dv=np.zeros(2),
+        reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
+        ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
+        work=np.zeros((8, 11)),
+    )
+    st.si[_SUPPORT] = support
+    st.si[_KEY] = STANCE
+    st.sf[_T_LIFTOFF] = st.sf[_T_TOUCHDOWN] = t
+    st.sf[_TAU_RATE] = 1.0
+    st.si[_N_EVENTS] = 1
+    st.ev_t[0] = t
+    return st
+
+
+# --------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def stride_phase_support(st: TrackerState) -> tuple[int, int, int]:
+    """Stride counter, phase (STANCE, FLIGHT) and support leg (0 left, 1 right)."""
+    return st.si[_STRIDE], st.si[_PHASE], st.si[_SUPPORT]
+
+
+@njit(cache=True)
+def event_room(st: TrackerState) -> int:
+    """Free slots in the event log."""
+    return st.ev_kind.size - st.si[_N_EVENTS]
+
+
+@njit(cache=True)
+def _event(st: TrackerState, kind: int, t: float) -> None:
+    n = st.si[_N_EVENTS]
+    if n < st.ev_kind.size:  # callers keep room (RunningTracker.ensure_event_room)
+        st.ev_kind[n] = kind
+        st.ev_t[n] = t
+        st.si[_N_EVENTS] = n + 1
+
+
+@njit(cache=True)
 def _smooth(x: float) -> tuple[float, float, float]:
     """Smoothstep 3x^2 - 2x^3 on [0, 1] (clamped) and its first two derivatives."""
     if x <= 0.0:
@@ -93,6 +206,185 @@ def _smooth(x: float) -> tuple[float, float, float]:
     return 3 * x**2 - 2 * x**3, 6 * x - 6 * x**2, 6 - 12 * x
 
 
+@njit(cache=True)
+def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
+    """Stance time tau (s) of the measured hip angle and its rate."""
+    psi, psid = hip_angle_k(c.dyn, q, qd)
+    tau = tau_of_psi_k(c.tab, psi)
+    slope = dpsi_dtau_k(c.tab, tau)
+    if c.early_extrapolate and tau <= 0.0:
+        # before the designed touchdown angle (an early touchdown): negative stance time
+        # along the touchdown slope, so the landing motion goes on instead of freezing
+        tau = (psi - c.psi0) / slope
+    return tau, psid / slope
+
+
+@njit(cache=True)
+def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
+    """Enter flight and set the touchdown corrections from the state at lift-off. The flight
+    is ballistic: the COM's height at the nominal touchdown exceeds the design by dy, so the
+    swing toe reaches dy further down; a forward velocity error shifts the swing leg's
+    touchdown angle (foot placement)."""
+    st.si[_PHASE] = FLIGHT
+    st.sf[_T_LIFTOFF] = t
+    _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
+    dv0 = qd[0] + dvx - c.v_ref_liftoff[0]
+    dv1 = qd[1] + dvy - c.v_ref_liftoff[1]
+    dy = dy_com - c.h_ref_liftoff + dv1 * (c.stride - c.stance)
+    for i in range(8):
+        st.correction[i] = c.k_flight_height * dy * c.reach_dir[i]
+    st.correction[HIP_W] += -c.k_speed * dv0  # -q4: too fast, foot further forward
+    st.liftoff_dv[0], st.liftoff_dv[1] = dv0, dv1
+    _event(st, 1, t)
+
+
+@njit(cache=True)
+def _touchdown(st: TrackerState, t: float) -> None:
+    st.si[_PHASE] = STANCE
+    st.si[_SUPPORT] = 1 - st.si[_SUPPORT]
+    st.si[_STRIDE] += 1
+    st.correction[:] = 0.0
+    st.sf[_T_TOUCHDOWN] = t
+    st.si[_BLEND_PENDING] = 1
+    _event(st, 2, t)
+
+
+@njit(cache=True)
+def _reference(
+    c: TrackerConsts, st: TrackerState, t: float, ref: Array, ref_d: Array, ref_dd: Array
+) -> None:
+    """Output reference of the current phase and its first two time derivatives (8,) each."""
+    y_all = c.y_ref[st.si[_KEY]]
+    y, y1, y2 = y_all[0], y_all[1], y_all[2]
+    tau, rate = st.sf[_TAU], st.sf[_TAU_RATE]
+    dtau = c.tab.dtau
+    x = min(max(tau, 0.0), c.stride) / dtau
+    i = min(int(x), y.shape[0] - 2)
+    f = x - i
+    late = tau - c.stride
+    flight = st.si[_PHASE] == FLIGHT
+    tf_flight = c.stride - c.stance
+    s0, s1, s2 = _smooth((tau - c.stance) / tf_flight)
+    blend = st.si[_BLEND_ON] == 1
+    if blend:
+        tb = st.sf[_BLEND_TB]
+        xb = (t - st.sf[_T_TOUCHDOWN]) / tb
+        if xb >= 1.0:
+            st.si[_BLEND_ON] = 0
+            blend = False
+    for j in range(8):
+        r = y[i, j] + f * (y[i + 1, j] - y[i, j])
+        r1 = (y1[i, j] + f * (y1[i + 1, j] - y1[i, j])) * rate
+        r2 = (y2[i, j] + f * (y2[i + 1, j] - y2[i, j])) * rate**2
+        if tau < 0.0:  # early touchdown (early_extrapolate): second-order extrapolation
+            e = tau
+            r = y[0, j] + y1[0, j] * e + 0.5 * y2[0, j] * e**2
+            r1 = (y1[0, j] + y2[0, j] * e) * rate
+        if late > 0.0 and c.late_fade > 0.0:
+            # touchdown is late: carry on from the landing rates, the landing accelerations
+            # fading out over ``late_fade`` (no step in the commanded acceleration) while the
+            # toe's reach-down speed fades in over the same time
+            tf = c.late_fade
+            e = math.exp(-late / tf)
+            reach = c.late_reach_speed * c.reach_dir[j]
+            r = r + r1 * late + r2 * tf * (late - tf * (1 - e)) + reach * (late - tf * (1 - e))
+            r1 = r1 + r2 * tf * (1 - e) + reach * (1 - e)
+            r2 = r2 * e + reach * e / tf
+        elif late > 0.0:  # touchdown is late: carry on at the landing rates, reaching down
+            r = r + r1 * late + c.late_reach_speed * late * c.reach_dir[j]
+            r1 = r1 + c.late_reach_speed * c.reach_dir[j]
+            r2 = 0.0
+        if flight:
+            cj = st.correction[j]
+            r = r + cj * s0
+            r1 = r1 + cj * s1 / tf_flight
+            r2 = r2 + cj * s2 / tf_flight**2
+        if blend:
+            # cubic Hermite from the measured output error at touchdown to zero
+            e0, e1 = st.blend_e0[j], st.blend_e1[j]
+            r = r + e0 * (1 - 3 * xb**2 + 2 * xb**3) + e1 * tb * (xb - 2 * xb**2 + xb**3)
+            r1 = r1 + (e0 * (-6 * xb + 6 * xb**2) + e1 * tb * (1 - 4 * xb + 3 * xb**2)) / tb
+            r2 = r2 + (e0 * (-6 + 12 * xb) + e1 * tb * (-4 + 6 * xb)) / tb**2
+        ref[j], ref_d[j], ref_dd[j] = r, r1, r2
+
+
+@njit(cache=True)
+def _sync_state(c: TrackerConsts, st: TrackerState, qpos: Array, qvel: Array) -> None:
+    """Paper state of the current labelling into the scratch q, qd_free, qd_pinned."""
+    paper_state_k(c.dyn, qpos, qvel, st.si[_SUPPORT], False, st.q, st.qd_free)
+    st.qd_pinned[:] = st.qd_free
+    st.qd_pinned[0] = st.qd_pinned[1] = 0.0
+
+
+@njit(cache=True)
+def control_k(
+    c: TrackerConsts, st: TrackerState, t: float, qpos: Array, qvel: Array, toe_force: Array,
+    ctrl: Array,
+) -> None:
+    """Actuator commands (8,) into ``ctrl`` (MuJoCo actuator order) for the state at time
+    ``t``; ``toe_force`` (2,): normal force of the floor on the left and right toe (N)."""
+    si, sf = st.si, st.sf
+    _sync_state(c, st, qpos, qvel)
+    q = st.q
+    if si[_PHASE] == STANCE:
+        sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
+        if sf[_TAU] >= c.stance:  # the toe's own rates count for the COM velocity
+            _liftoff(c, st, t, q, st.qd_free)
+    if si[_PHASE] == FLIGHT:
+        sf[_TAU], sf[_TAU_RATE] = max(c.stance + (t - sf[_T_LIFTOFF]), c.stance), 1.0
+        late_enough = t - sf[_T_LIFTOFF] > 0.25 * (c.stride - c.stance)
+        if late_enough and toe_force[1 - si[_SUPPORT]] > c.touchdown_force:
+            _touchdown(st, t)  # the legs are relabelled: the state anew
+            _sync_state(c, st, qpos, qvel)
+            sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
+    pinned = si[_PHASE] == STANCE and toe_force[si[_SUPPORT]] > c.pinned_force
+    qd = st.qd_pinned if pinned else st.qd_free
+    # an unloaded stance toe: no ground to turn the torso against, so relative joints only
+    key = si[_PHASE] if pinned or si[_PHASE] == FLIGHT else JOINTS
+    if key != si[_KEY]:  # entering another output set: blend from where it is
+        si[_KEY] = key
+        si[_BLEND_PENDING] = 1
+    h = c.outputs[key]
+    w = st.work
+    y, y_d, ref, ref_d, ref_dd, cmd = w[0, :8], w[1, :8], w[2, :8], w[3, :8], w[4, :8], w[5, :8]
+    joints_ref, gf = w[6, :8], w[7]
+    for i in range(8):
+        a = b = 0.0
+        for j in range(9):
+            a += h[i, j] * q[2 + j]
+            b += h[i, j] * qd[2 + j]
+        y[i], y_d[i] = a, b
+    if si[_BLEND_PENDING] == 1:
+        si[_BLEND_PENDING] = 0
+        si[_BLEND_ON] = 0
+        _reference(c, st, t, ref, ref_d, ref_dd)
+        for i in range(8):
+            st.blend_e0[i] = y[i] - ref[i]
+            st.blend_e1[i] = y_d[i] - ref_d[i]
+        sf[_BLEND_TB] = c.blend_time
+        si[_BLEND_ON] = 1
+        sf[_T_TOUCHDOWN] = t
+    _reference(c, st, t, ref, ref_d, ref_dd)
+    for i in range(8):
+        cmd[i] = ref_dd[i] + c.kd * (ref_d[i] - y_d[i]) + c.kp * (ref[i] - y[i])
+    computed_torque_k(c.dyn, q, qd, c.basis_p[key], c.basis_n[key], cmd, not pinned, gf)
+    # the joint reference for logging: the output error mapped back to joints
+    aj, kj = c.dyn.a_joint, c.out_joint[key]
+    for i in range(8):
+        a = 0.0
+        for j in range(9):
+            a += aj[i, j] * q[2 + j]
+        for j in range(8):
+            a += kj[i, j] * (ref[j] - y[j])
+        joints_ref[i] = a
+    perm = c.dyn.perm[si[_SUPPORT]]
+    for i in range(8):
+        lim = c.limits[i]
+        ctrl[i] = min(max(gf[3 + perm[i]], -lim), lim)
+        st.reference_mj[i] = joints_ref[perm[i]]
+
+
+# ----------------------------------------------------------------------------- wrapper
 class RunningTracker:
     """Tracks ``table`` on the MuJoCo robot; call ``control`` once per physics step."""
 
@@ -102,14 +394,10 @@ class RunningTracker:
         self.model = model
         self.bridge = Bridge(model)
         self.table = table
-        # single-sample implementations of the model's maps (biped_mj.fastpath; tested equal
-        # to the vectorised ones), the per-step path
         self.fast = FastPath(model)
         self.fast_table = FastTable(table)
         self.gains = gains or ROBOT_GAINS[model.robot]
-        self.limits = np.asarray(limits, dtype=float)  # (8,) MuJoCo actuator order
-        self.kp = self.gains.omega**2
-        self.kd = 2.0 * self.gains.zeta * self.gains.omega
+        g = self.gains
         a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
         self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
         for phase, row, col_q in ((STANCE, HIP_S, 6), (FLIGHT, HIP_W, 3), (FLIGHT, HIP_S, 6)):
@@ -118,14 +406,36 @@ class RunningTracker:
             self.outputs[phase][row] = 0.0
             self.outputs[phase][row, col_q] = -1.0
         self.outputs[JOINTS] = a
-        # reference outputs on the table's grid, and their tau-derivatives
-        self.y_ref = {
-            key: tuple(x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd))
-            for key, h in self.outputs.items()
-        }
-        c, cv, _ = model.whole_body(table.q, table.qd)
-        self.c_ref, self.v_ref = c, cv  # (n, 2) reference COM (paper frame) and velocity
+        keys = (STANCE, FLIGHT, JOINTS)
+        hs = [self.outputs[k] for k in keys]
+        bases = [self.fast.output_basis(h) for h in hs]
+        k_lo = int(round(table.stance / table.dtau))
+        c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
         self.reach_dir = self._reach_direction()
+        self.consts = TrackerConsts(
+            dyn=self.fast.data,
+            tab=self.fast_table.data,
+            outputs=np.ascontiguousarray(np.stack(hs)),
+            basis_p=np.ascontiguousarray(np.stack([b[0] for b in bases])),
+            basis_n=np.ascontiguousarray(np.stack([b[1] for b in bases])),
+            out_joint=np.ascontiguousarray(
+                np.stack([self.fast.output_to_joint_matrix(h) for h in hs])
+            ),
+            y_ref=np.ascontiguousarray(np.stack([
+                np.stack([x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd)]) for h in hs
+            ])),
+            reach_dir=self.reach_dir,
+            limits=np.asarray(limits, dtype=float).copy(),
+            v_ref_liftoff=np.ascontiguousarray(cv[0]),
+            h_ref_liftoff=float(c[0, 1] - table.q[k_lo, 1]),
+            stance=float(table.stance), stride=float(table.stride), psi0=float(table.psi[0]),
+            kp=g.omega**2, kd=2.0 * g.zeta * g.omega,
+            k_speed=g.k_speed, k_flight_height=g.k_flight_height, blend_time=g.blend_time,
+            late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
+            touchdown_force=g.touchdown_force, pinned_force=g.pinned_force,
+            early_extrapolate=g.early_extrapolate,
+        )
+        self.limits = self.consts.limits
         self.reset()
 
     def _reach_direction(self) -> Array:
@@ -148,111 +458,65 @@ class RunningTracker:
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
         """Start in stance on leg ``support`` (0 left, 1 right) at time ``t``."""
-        self.phase = STANCE
-        self.support = support
-        self.stride = 0
-        self.t_liftoff = t
-        self.t_touchdown = t
-        self.tau, self.tau_rate = 0.0, 1.0
-        self.correction = np.zeros(8)
-        self.blend: tuple[Array, Array, float] | None = None
-        self.blend_pending = False
-        self.output_key = STANCE
-        self.liftoff_velocity_error = np.zeros(2)
-        self.reference_mj = np.zeros(8)  # last joint reference, MuJoCo joint order
-        self.events: list[tuple[str, float]] = [("start", t)]
+        self.state = new_state(support, t)
 
-    # --------------------------------------------------------------------- events
-    def _liftoff(self, t: float, q: Array, qd: Array) -> None:
-        """Enter flight and set the touchdown corrections from the state at lift-off. The
-        flight is ballistic: the COM's height at the nominal touchdown exceeds the design by
-        dy, so the swing toe reaches dy further down (to first order, by the knee); a forward
-        velocity error shifts the swing leg's touchdown angle (foot placement)."""
-        tab, g = self.table, self.gains
-        self.phase = FLIGHT
-        self.t_liftoff = t
-        k = int(round(tab.stance / tab.dtau))
-        c, cv, _ = self.model.whole_body(q, qd)
-        dv = cv[0] - self.v_ref[k]
-        dy = (c[0, 1] - q[1]) - (self.c_ref[k, 1] - tab.q[k, 1]) + dv[1] * (tab.stride - tab.stance)
-        self.correction = np.zeros(8)
-        self.correction[HIP_W] = -g.k_speed * dv[0]  # -q4: too fast, foot further forward
-        self.correction += g.k_flight_height * dy * self.reach_dir
-        self.liftoff_velocity_error = dv
-        self.events.append(("liftoff", t))
+    def ensure_event_room(self, room: int = 16) -> None:
+        """Grow the event log so that ``room`` more events fit."""
+        st = self.state
+        n = int(st.si[_N_EVENTS])
+        if n + room > st.ev_kind.size:
+            cap = 2 * (n + room)
+            kind, ev_t = np.zeros(cap, dtype=np.int64), np.zeros(cap)
+            kind[:n], ev_t[:n] = st.ev_kind[:n], st.ev_t[:n]
+            self.state = st._replace(ev_kind=kind, ev_t=ev_t)
 
-    def _touchdown(self, t: float) -> None:
-        self.phase = STANCE
-        self.support = 1 - self.support
-        self.stride += 1
-        self.correction = np.zeros(8)
-        self.t_touchdown = t
-        self.blend_pending = True
-        self.events.append(("touchdown", t))
+    # ------------------------------------------------------------------ state queries
+    @property
+    def phase(self) -> int:
+        """STANCE (0) or FLIGHT (1)."""
+        return int(self.state.si[_PHASE])
 
-    def paper_state(self, qpos: Array, qvel: Array, pinned: bool) -> tuple[Array, Array]:
-        """Paper q, qd (11,) of the current labelling (toe rates set to zero when pinned)."""
-        return self.fast.paper_state(qpos, qvel, self.support, pinned)
+    @property
+    def support(self) -> int:
+        """Support leg: 0 left, 1 right."""
+        return int(self.state.si[_SUPPORT])
 
-    def _stance_tau(self, q: Array, qd: Array) -> tuple[float, float]:
-        psi, psid = self.fast.hip_angle(q, qd)
-        tau = self.fast_table.tau_of_psi(psi)
-        slope = self.fast_table.dpsi_dtau(tau)
-        if self.gains.early_extrapolate and tau <= 0.0:
-            # before the designed touchdown angle (an early touchdown): negative stance time
-            # along the touchdown slope, so the landing motion goes on instead of freezing
-            tau = (psi - self.table.psi[0]) / slope
-        return tau, psid / slope
+    @property
+    def stride(self) -> int:
+        """Touchdowns since the start."""
+        return int(self.state.si[_STRIDE])
 
-    # ------------------------------------------------------------------ reference
-    def _reference(self, t: float) -> tuple[Array, Array, Array]:
-        """Output reference of the current phase and its first two time derivatives."""
-        tab, g = self.table, self.gains
-        y, y1, y2 = self.y_ref[self.output_key]
-        x = min(max(self.tau, 0.0), tab.stride) / tab.dtau
-        i = min(int(x), len(y) - 2)
-        f = x - i
-        rate = self.tau_rate
-        ref = y[i] + f * (y[i + 1] - y[i])
-        ref_d = (y1[i] + f * (y1[i + 1] - y1[i])) * rate
-        ref_dd = (y2[i] + f * (y2[i + 1] - y2[i])) * rate**2
-        if self.tau < 0.0:  # early touchdown (early_extrapolate): second-order extrapolation
-            e = self.tau
-            ref = y[0] + y1[0] * e + 0.5 * y2[0] * e**2
-            ref_d = (y1[0] + y2[0] * e) * rate
-        late = self.tau - tab.stride
-        if late > 0.0 and g.late_fade > 0.0:
-            # touchdown is late: carry on from the landing rates, the landing accelerations
-            # fading out over ``late_fade`` (no step in the commanded acceleration) while the
-            # toe's reach-down speed fades in over the same time
-            tf = g.late_fade
-            e = np.exp(-late / tf)
-            reach = g.late_reach_speed * self.reach_dir
-            ref = ref + ref_d * late + ref_dd * tf * (late - tf * (1 - e)) \
-                + reach * (late - tf * (1 - e))
-            ref_d = ref_d + ref_dd * tf * (1 - e) + reach * (1 - e)
-            ref_dd = ref_dd * e + reach * e / tf
-        elif late > 0.0:  # touchdown is late: carry on at the landing rates, reaching down
-            ref = ref + ref_d * late + g.late_reach_speed * late * self.reach_dir
-            ref_d = ref_d + g.late_reach_speed * self.reach_dir
-            ref_dd = 0.0 * ref_dd
-        if self.phase == FLIGHT:
-            tf = tab.stride - tab.stance
-            s0, s1, s2 = _smooth((self.tau - tab.stance) / tf)
-            ref = ref + self.correction * s0
-            ref_d = ref_d + self.correction * s1 / tf
-            ref_dd = ref_dd + self.correction * s2 / tf**2
-        if self.blend is not None:
-            # cubic Hermite from the measured output error at touchdown to zero
-            e0, e1, tb = self.blend
-            x = (t - self.t_touchdown) / tb
-            if x >= 1.0:
-                self.blend = None
-            else:
-                ref = ref + e0 * (1 - 3 * x**2 + 2 * x**3) + e1 * tb * (x - 2 * x**2 + x**3)
-                ref_d = ref_d + (e0 * (-6 * x + 6 * x**2) + e1 * tb * (1 - 4 * x + 3 * x**2)) / tb
-                ref_dd = ref_dd + (e0 * (-6 + 12 * x) + e1 * tb * (-4 + 6 * x)) / tb**2
-        return ref, ref_d, ref_dd
+    @stride.setter
+    def stride(self, value: int) -> None:
+        self.state.si[_STRIDE] = value
+
+    @property
+    def tau(self) -> float:
+        """s, reference time within the stride."""
+        return float(self.state.sf[_TAU])
+
+    @property
+    def correction(self) -> Array:
+        """(8,) the current flight correction of the outputs."""
+        return self.state.correction.copy()
+
+    @property
+    def liftoff_velocity_error(self) -> Array:
+        """(2,) m/s, COM velocity error at the last lift-off."""
+        return self.state.liftoff_dv.copy()
+
+    @property
+    def reference_mj(self) -> Array:
+        """(8,) rad or m, last joint reference in MuJoCo joint order."""
+        return self.state.reference_mj.copy()
+
+    @property
+    def events(self) -> list[tuple[str, float]]:
+        """[(name, t)]: start, lift-offs and touchdowns in order."""
+        st = self.state
+        n = int(st.si[_N_EVENTS])
+        return [(EVENT_NAMES[int(k)], float(t)) for k, t in zip(st.ev_kind[:n], st.ev_t[:n],
+                                                                 strict=True)]
 
     # -------------------------------------------------------------------- control
     def control(self, t: float, qpos: Array, qvel: Array, toe_force: Array) -> Array:
@@ -261,42 +525,8 @@ class RunningTracker:
         ``toe_force`` (2,): normal force of the floor on the left and right toe (N), from the
         contact sensors.
         """
-        tab, g = self.table, self.gains
-        q, qd_free = self.paper_state(qpos, qvel, False)
-        qd_pinned = qd_free.copy()
-        qd_pinned[:2] = 0.0
-        if self.phase == STANCE:
-            self.tau, self.tau_rate = self._stance_tau(q, qd_pinned)
-            if self.tau >= tab.stance:  # the toe's own rates count for the COM velocity
-                self._liftoff(t, q, qd_free)
-        if self.phase == FLIGHT:
-            self.tau, self.tau_rate = max(tab.stance + (t - self.t_liftoff), tab.stance), 1.0
-            late_enough = t - self.t_liftoff > 0.25 * (tab.stride - tab.stance)
-            if late_enough and toe_force[1 - self.support] > g.touchdown_force:
-                self._touchdown(t)  # the legs are relabelled: the state anew
-                q, qd_free = self.paper_state(qpos, qvel, False)
-                qd_pinned = qd_free.copy()
-                qd_pinned[:2] = 0.0
-                self.tau, self.tau_rate = self._stance_tau(q, qd_pinned)
-        pinned = self.phase == STANCE and toe_force[self.support] > g.pinned_force
-        qd = qd_pinned if pinned else qd_free
-        # an unloaded stance toe: no ground to turn the torso against, so relative joints only
-        key = self.phase if pinned or self.phase == FLIGHT else JOINTS
-        if key != self.output_key:  # entering another output set: blend from where it is
-            self.output_key, self.blend_pending = key, True
-        h = self.outputs[key]
-        y, y_d = h @ q[2:], h @ qd[2:]
-        if self.blend_pending:
-            self.blend_pending, self.blend = False, None
-            r, r1, _ = self._reference(t)
-            self.blend = (y - r, y_d - r1, g.blend_time)
-            self.t_touchdown = t
-        ref, ref_d, ref_dd = self._reference(t)
-        cmd = ref_dd + self.kd * (ref_d - y_d) + self.kp * (ref - y)
-        tau, _ = self.fast.output_computed_torque(q, qd, h, cmd, flight=not pinned)
-        # the joint reference for logging: the output error mapped back to joints
-        theta, _ = self.fast.joint_state(q, qd)
-        joints_ref = theta + self.fast.output_to_joint(h, ref - y)
-        ctrl = self.fast.joints_to_mujoco(tau, self.support)
-        self.reference_mj = self.fast.joints_to_mujoco(joints_ref, self.support)
-        return np.clip(ctrl, -self.limits, self.limits)
+        self.ensure_event_room()
+        ctrl = np.empty(8)
+        control_k(self.consts, self.state, float(t), np.asarray(qpos, dtype=float),
+                  np.asarray(qvel, dtype=float), np.asarray(toe_force, dtype=float), ctrl)
+        return ctrl
