@@ -11,13 +11,14 @@ compute the same rigid-body dynamics. Flight uses the free MJCF robot, stance th
 variant (``pinned``). The coordinate maps (``bridge``, ``pinned.PinnedMap``) run before the
 timing, and each row checks that both answers agree (largest relative error).
 
-Closed loop: ``rollout.simulate`` (controller in the loop at every physics step; its own
-``sim_wall_time_s`` over ``sim_steps``) against MuJoCo's bare physics on the same trajectory,
-the open-loop replay of the logged controls from the same initial state, once through
-``mujoco.rollout.rollout`` (the stepping loop in C) and once as a Python loop of ``mj_step``;
-same model, same timestep. Each row reports the cost per physics step of both sides, the
-controller's own share (``control`` called on the logged states), the closed loop's cost as a
-multiple of the bare physics, and the real-time factor (simulated time over wall time).
+Closed loop: ``rollout.simulate`` (controller in the loop at every physics step, the compiled
+stepping loop; its own ``sim_wall_time_s`` over ``sim_steps``) against MuJoCo's bare physics on
+the same trajectory, the open-loop replay of the logged controls from the same initial state,
+once through ``mujoco.rollout.rollout`` (the stepping loop in C) and once as a Python loop of
+``mj_step``; same model, same timestep. Each row reports the cost per physics step of both
+sides, the controller's own share (its compiled kernel run along the logged states), the closed
+loop's cost as a multiple of the bare physics, and the real-time factor (simulated time over
+wall time).
 """
 
 from __future__ import annotations
@@ -242,15 +243,29 @@ def closed_loop_timing(
     diff = float(np.abs(qpos_replay - ro.arrays["qpos"][1:]).max()) if n > 1 else 0.0
 
     # the controller alone, driven along the logged states from a fresh reset, with the toe
-    # normal forces of the contact sensors one step old (what the closed loop hands it)
+    # normal forces of the contact sensors one step old (what the closed loop hands it); the
+    # tracker through its compiled kernel, any other controller through ``control``
     ctl = loop.ctl
     ctl.reset(support=0, t=float(ro.arrays["t"][0]))
-    t_log, qpos, qvel = ro.arrays["t"], ro.arrays["qpos"], ro.arrays["qvel"]
+    t_log = np.ascontiguousarray(ro.arrays["t"])
+    qpos, qvel = np.ascontiguousarray(ro.arrays["qpos"]), np.ascontiguousarray(ro.arrays["qvel"])
     toe_force = np.zeros((n, 2))
     toe_force[1:] = ro.arrays["grf"][:-1, :, 2]
-    t0 = time.perf_counter()
-    for i in range(n):
-        ctl.control(float(t_log[i]), qpos[i], qvel[i], toe_force[i])
+    if hasattr(ctl, "consts"):
+        from controllers.tracker import control_sequence_k
+
+        out = np.zeros((n, 8))
+        ctl.ensure_event_room(n)  # the replay's events (the loop's count at most) fit
+        control_sequence_k(ctl.consts, ctl.state, t_log[:1], qpos[:1], qvel[:1], toe_force[:1],
+                           out[:1])  # compiled (or loaded from the cache) before the timing
+        ctl.reset(support=0, t=float(t_log[0]))
+        ctl.ensure_event_room(n)
+        t0 = time.perf_counter()
+        control_sequence_k(ctl.consts, ctl.state, t_log, qpos, qvel, toe_force, out)
+    else:
+        t0 = time.perf_counter()
+        for i in range(n):
+            ctl.control(float(t_log[i]), qpos[i], qvel[i], toe_force[i])
     ctl_us = 1e6 * (time.perf_counter() - t0) / n
     return ClosedLoopTiming(
         robot=robot, gait=gait, steps=n, timestep=float(m.opt.timestep),

@@ -95,6 +95,7 @@ class DynamicsData(NamedTuple):
     lin_col: IntArray  # column (index into v) of each nonzero of L
     lin_val: Array  # value of each nonzero of L
     col_e: IntArray  # angle column of each unit-vector term
+    col_src: IntArray  # first term with the same angle column (its sin and cos are reused)
     col_r: IntArray  # rate column of each bias term
     ks: IntArray  # slide columns (Robot I: none)
     m_rot: Array  # (11, 12): the constant rotational part of [M_w | h_w]
@@ -108,7 +109,7 @@ class DynamicsData(NamedTuple):
 
 
 # --------------------------------------------------------------------------- kernels
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def point_rel(terms: Array, q: Array, qd: Array, rates: bool) -> tuple[float, float, float, float]:
     """Point minus support toe (dx, dy) in m and its rate (dvx, dvy) in m/s (0 unless
     ``rates``): sum of (c0 + c1 q_s) u(q_k), u = (-sin, cos)."""
@@ -130,7 +131,7 @@ def point_rel(terms: Array, q: Array, qd: Array, rates: bool) -> tuple[float, fl
     return dx, dy, dvx, dvy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def paper_state_k(
     dd: DynamicsData, qpos: Array, qvel: Array, support: int, stance: bool, q: Array, qd: Array
 ) -> None:
@@ -155,23 +156,27 @@ def paper_state_k(
         qd[1] = qvel[1] - dvy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hip_angle_k(dd: DynamicsData, q: Array, qd: Array) -> tuple[float, float]:
     """psi (rad) and psi rate (rad/s) of the toe -> hip line."""
     dx, dy, dvx, dvy = point_rel(dd.hip_terms, q, qd, True)
     return math.atan2(-dx, dy), (-dvx * dy + dx * dvy) / (dx * dx + dy * dy)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dynamics_k(dd: DynamicsData, q: Array, qd: Array) -> Array:
     """[M_w | h_w] (11, 12) at (q, qd) into the scratch ``dd.rm`` (module docstring)."""
     col_e, col_r, ks = dd.col_e, dd.col_r, dd.ks
     n_e = col_e.size
     n_v0 = 4 * n_e + 1
     v = dd.v_full
+    src = dd.col_src
     for j in range(n_e):
-        th = q[col_e[j]]
-        cs, sn = math.cos(th), math.sin(th)
+        if src[j] == j:
+            th = q[col_e[j]]
+            cs, sn = math.cos(th), math.sin(th)
+        else:
+            cs, sn = v[src[j]], v[n_e + src[j]]
         rho = qd[col_e[j]] * qd[col_r[j]]
         v[j] = cs
         v[n_e + j] = sn
@@ -201,7 +206,7 @@ def dynamics_k(dd: DynamicsData, q: Array, qd: Array) -> Array:
     return rm
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def computed_torque_k(
     dd: DynamicsData, q: Array, qd: Array, p_mat: Array, n_vec: Array, ydd: Array,
     flight: bool, gf: Array,
@@ -326,6 +331,7 @@ class FastPath:
             lin_col=cols.astype(np.int64),
             lin_val=lin[rows, cols],
             col_e=col_e.astype(np.int64),
+            col_src=np.array([list(col_e).index(k) for k in col_e], dtype=np.int64),
             col_r=col_r.astype(np.int64),
             ks=np.asarray(ks, dtype=np.int64),
             m_rot=np.ascontiguousarray(x_rot[:, :N_COORD].T @ x_rot),
@@ -464,13 +470,27 @@ class TableData(NamedTuple):
     dtau: float  # s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tau_of_psi_k(td: TableData, psi: float) -> float:
-    """Stance time of the reference hip angle ``psi``: ``StrideTable.tau_of_psi``."""
-    return np.interp(-psi, td.neg_psi, td.tau_grid)
+    """Stance time of the reference hip angle ``psi``: ``StrideTable.tau_of_psi`` (linear
+    interpolation of tau over -psi, clamped at the ends, as ``np.interp``; by bisection)."""
+    x, xp, fp = -psi, td.neg_psi, td.tau_grid
+    n = xp.size
+    if x <= xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return fp[lo] + (x - xp[lo]) * (fp[hi] - fp[lo]) / (xp[hi] - xp[lo])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dpsi_dtau_k(td: TableData, tau: float) -> float:
     """Slope of the reference hip angle in stance (rad/s): ``StrideTable.dpsi_dtau``."""
     i = min(max(int(tau / td.dtau), 0), td.neg_psi.size - 2)

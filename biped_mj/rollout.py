@@ -156,7 +156,9 @@ def floor_geoms(m: mujoco.MjModel) -> FloorGeoms:
 
 
 @njit(cache=True)
-def floor_touch(fg: FloorGeoms, geom_xpos: Array, geom_xmat: Array, touch: NDArray[np.bool_]) -> int:
+def floor_touch(
+    fg: FloorGeoms, geom_xpos: Array, geom_xmat: Array, touch: NDArray[np.bool_]
+) -> int:
     """After ``mj_step1``: whether each toe touches the floor (into ``touch`` (2,)), and the
     first other geom that does (-1 if none).
 
@@ -476,7 +478,8 @@ def _simulate_compiled(
     m, d, ctl = loop.m, loop.d, loop.ctl
     step1, step2 = _mujoco_step_functions()
     su = _Setup(
-        step1=step1, step2=step2, model_address=int(m._address), data_address=int(d._address), floor=loop.floor_geoms,
+        step1=step1, step2=step2, model_address=int(m._address), data_address=int(d._address),
+        floor=loop.floor_geoms,
         grf_adr=np.array(loop.grf_adr, dtype=np.int64), torso=int(loop.torso),
         timestep=float(m.opt.timestep), push_stride=-1 if push is None else push.stride,
         push_force=np.zeros(2) if push is None else np.array(
@@ -570,7 +573,7 @@ def simulate(
     False forces ``ClosedLoop.step`` (same results, slower)."""
     loop = ClosedLoop(robot, gait, controller_factory)
     loop.start(seed)
-    m, d, ctl = loop.m, loop.d, loop.ctl
+    m, ctl = loop.m, loop.ctl
     horizon = max_time if max_time is not None else (strides + 1) * loop.table.stride * 1.5
     n_max = int(np.ceil(horizon / m.opt.timestep))
     log = {

@@ -175,19 +175,19 @@ def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
 
 
 # --------------------------------------------------------------------------- kernels
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stride_phase_support(st: TrackerState) -> tuple[int, int, int]:
     """Stride counter, phase (STANCE, FLIGHT) and support leg (0 left, 1 right)."""
     return st.si[_STRIDE], st.si[_PHASE], st.si[_SUPPORT]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def event_room(st: TrackerState) -> int:
     """Free slots in the event log."""
     return st.ev_kind.size - st.si[_N_EVENTS]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _event(st: TrackerState, kind: int, t: float) -> None:
     n = st.si[_N_EVENTS]
     if n < st.ev_kind.size:  # callers keep room (RunningTracker.ensure_event_room)
@@ -196,7 +196,7 @@ def _event(st: TrackerState, kind: int, t: float) -> None:
         st.si[_N_EVENTS] = n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _smooth(x: float) -> tuple[float, float, float]:
     """Smoothstep 3x^2 - 2x^3 on [0, 1] (clamped) and its first two derivatives."""
     if x <= 0.0:
@@ -206,7 +206,7 @@ def _smooth(x: float) -> tuple[float, float, float]:
     return 3 * x**2 - 2 * x**3, 6 * x - 6 * x**2, 6 - 12 * x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
     """Stance time tau (s) of the measured hip angle and its rate."""
     psi, psid = hip_angle_k(c.dyn, q, qd)
@@ -219,7 +219,7 @@ def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
     return tau, psid / slope
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
     """Enter flight and set the touchdown corrections from the state at lift-off. The flight
     is ballistic: the COM's height at the nominal touchdown exceeds the design by dy, so the
@@ -238,7 +238,7 @@ def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) 
     _event(st, 1, t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _touchdown(st: TrackerState, t: float) -> None:
     st.si[_PHASE] = STANCE
     st.si[_SUPPORT] = 1 - st.si[_SUPPORT]
@@ -249,7 +249,7 @@ def _touchdown(st: TrackerState, t: float) -> None:
     _event(st, 2, t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _reference(
     c: TrackerConsts, st: TrackerState, t: float, ref: Array, ref_d: Array, ref_dd: Array
 ) -> None:
@@ -308,7 +308,7 @@ def _reference(
         ref[j], ref_d[j], ref_dd[j] = r, r1, r2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sync_state(c: TrackerConsts, st: TrackerState, qpos: Array, qvel: Array) -> None:
     """Paper state of the current labelling into the scratch q, qd_free, qd_pinned."""
     paper_state_k(c.dyn, qpos, qvel, st.si[_SUPPORT], False, st.q, st.qd_free)
@@ -382,6 +382,19 @@ def control_k(
         lim = c.limits[i]
         ctrl[i] = min(max(gf[3 + perm[i]], -lim), lim)
         st.reference_mj[i] = joints_ref[perm[i]]
+
+
+@njit(cache=True)
+def control_sequence_k(
+    c: TrackerConsts, st: TrackerState, t: Array, qpos: Array, qvel: Array, toe_force: Array,
+    ctrl: Array,
+) -> None:
+    """``control_k`` along a logged sequence (n,) of times, states and toe forces, commands
+    into ``ctrl`` (n, 8): the controller's own cost, without physics (``biped-mj bench``)."""
+    for i in range(t.size):
+        if event_room(st) < 4:
+            break
+        control_k(c, st, t[i], qpos[i], qvel[i], toe_force[i], ctrl[i])
 
 
 # ----------------------------------------------------------------------------- wrapper

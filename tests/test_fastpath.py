@@ -159,3 +159,12 @@ def test_closed_loop_benchmark_replays_the_same_trajectory(robot: str) -> None:
     tm = closed_loop_timing(robot, strides=1, repeats=1, gait=bench_gait(robot))
     assert tm.steps > 0
     assert tm.replay_max_qpos_diff <= 1e-12  # m or rad
+
+
+def test_com_state_equals_whole_body(fast: FastPath) -> None:
+    """The lift-off correction's COM and COM velocity: ``Biped.whole_body``."""
+    q, qd, _ = random_states(fast.model.robot, N, seed=66, phase="flight")
+    c, cv, _ = fast.model.whole_body(q, qd)
+    got = [fast.com_state(q[i], qd[i]) for i in range(N)]
+    assert rel_err(np.array([g[0] for g in got]), c) <= TOL
+    assert rel_err(np.array([g[1] for g in got]), cv) <= TOL

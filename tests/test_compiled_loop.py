@@ -1,0 +1,129 @@
+"""The compiled stepping loop (``rollout._run_loop``) against the Python one
+(``ClosedLoop.step``), and the floor-contact rule both use against MuJoCo's contact list.
+
+The two loops call the same control kernel and the same MuJoCo functions in the same order,
+so their logs must agree. Not bit for bit in principle: numba compiles the kernel once inlined
+into the loop and once behind the Python wrapper, and LLVM may contract multiply-adds
+differently (round-off, ~1e-16 relative); a logic difference would show up as an O(1)
+difference, or as different events. The tolerance is 1e-9 (absolute on angles in rad, rates,
+and forces in N): round-off amplified over a few strides of a stable loop stays far below it.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+
+from biped_mj.rollout import ClosedLoop, Push, SimulationError, floor_touch, simulate
+from controllers.tracker import RunningTracker, TrackerGains
+
+TOL = 1e-9
+
+
+@pytest.mark.parametrize("robot", ["I", "II"])
+def test_compiled_loop_equals_python_loop(robot: str) -> None:
+    push = Push(stride=1, impulse_x=2.0)  # the push path too
+    a = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=True)
+    b = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=False)
+    assert a.summary["sim_steps"] == b.summary["sim_steps"] > 1000
+    assert a.summary["events"] == b.summary["events"]
+    assert len(a.summary["events"]) == 1 + 2 * 3  # start, then a lift-off and touchdown each
+    for key, x in a.arrays.items():
+        y = b.arrays[key]
+        if x.dtype.kind in "biu":
+            np.testing.assert_array_equal(x, y, err_msg=key)
+        else:
+            assert np.abs(x - y).max() <= TOL, key
+
+
+def test_event_log_grows_past_its_capacity() -> None:
+    """The tracker's event log is a fixed array the loop refills between chunks: a long run
+    logs every lift-off and touchdown, in time order."""
+    ro = simulate("II", strides=12, seed=0, progress=False)
+    events = ro.summary["events"]
+    assert [e[0] for e in events] == ["start"] + ["liftoff", "touchdown"] * 12
+    times = [e[1] for e in events]
+    assert times == sorted(times)
+    loop = ClosedLoop("II", "consistent")
+    loop.ctl.reset()
+    assert loop.ctl.state.ev_kind.size < len(events) * 20  # small, so growth is exercised
+    loop.ctl.ensure_event_room(len(events) * 20)
+    assert loop.ctl.state.ev_kind.size >= len(events) * 20
+
+
+class _Limp:
+    """No torque at all: the robot collapses onto the floor."""
+
+    phase, stride, support = 0, 0, 0
+    events: list[tuple[str, float]] = []
+    reference_mj = np.zeros(8)
+
+    def reset(self, support: int = 0, t: float = 0.0) -> None:
+        pass
+
+    def control(self, t: float, qpos: Any, qvel: Any, toe_force: Any) -> np.ndarray:
+        return np.zeros(8)
+
+
+def _mujoco_touch(loop: ClosedLoop) -> tuple[np.ndarray, bool]:
+    """Toe contacts and whether any other geom touches the floor, from ``d.contact``."""
+    fg, d = loop.floor_geoms, loop.d
+    touch, other = np.zeros(2, dtype=bool), False
+    for i in range(d.ncon):
+        g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
+        if fg.floor not in (g1, g2):
+            continue
+        g = g2 if g1 == fg.floor else g1
+        if g in fg.ids[:2]:
+            touch[list(fg.ids[:2]).index(g)] = True
+        else:
+            other = True
+    return touch, other
+
+
+@pytest.mark.parametrize("controller", ["tracker", "limp"])
+def test_floor_rule_equals_mujoco_contacts(controller: str) -> None:
+    """After every ``mj_step1`` the geometric rule finds exactly the floor contacts MuJoCo's
+    collision detection found: toe touch-downs and lift-offs on a run, and the limbs of a
+    robot that collapses."""
+    factory = None if controller == "tracker" else (lambda model, table, limits: _Limp())
+    loop = ClosedLoop("II", "consistent", factory)
+    loop.start(0)
+    m, d = loop.m, loop.d
+    seen = {"toe": set(), "other": 0}
+    for _ in range(1200):
+        mujoco.mj_step1(m, d)
+        touch = np.zeros(2, dtype=bool)
+        hit = floor_touch(loop.floor_geoms, d.geom_xpos, d.geom_xmat, touch)
+        ref_touch, ref_other = _mujoco_touch(loop)
+        np.testing.assert_array_equal(touch, ref_touch)
+        assert (hit >= 0) == ref_other
+        seen["toe"].add(tuple(touch))
+        seen["other"] += ref_other
+        toe_force = np.where(touch, d.sensordata[loop.fn_adr], 0.0)
+        d.ctrl[:] = loop.ctl.control(d.time, d.qpos, d.qvel, toe_force)
+        mujoco.mj_step2(m, d)
+    if controller == "tracker":  # single stance on each toe and flight all occurred
+        assert {(True, False), (False, False), (False, True)} <= seen["toe"]
+        assert seen["other"] == 0
+    else:
+        assert seen["other"] > 0
+
+
+def test_compiled_loop_reports_instability(capfd: pytest.CaptureFixture[str]) -> None:
+    """A NaN torque from the tracker kernel (NaN gains) is MuJoCo's bad-control warning: the
+    compiled loop stops at once and raises with the time and the state."""
+
+    def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
+        return RunningTracker(model, table, limits, TrackerGains(omega=float("nan")))
+
+    with pytest.raises(SimulationError) as info:
+        simulate("II", strides=1, controller_factory=factory, progress=False)
+    msg = str(info.value)
+    assert re.search(r"t = 0\.0000 s \(warnings: mjWARN_BADCTRL\)", msg), msg
+    assert "qpos = [" in msg
+    capfd.readouterr()  # MuJoCo's own printed warning
