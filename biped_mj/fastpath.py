@@ -47,10 +47,10 @@ paper coordinates) written in coordinates where the passive directions are unit 
 
 Compiled
 --------
-The per-sample maths are ``numba`` kernels (``@njit``) on the constant arrays gathered in
-``DynamicsData``; ``FastPath``'s methods are thin wrappers around them, and the tracker's own
-kernel (``controllers.tracker``) calls them directly, so the closed loop runs one physics step
-with no Python in it (``biped_mj.rollout``). The kernels are cached on disk (``cache=True``): the
+The per-sample maths are ``numba`` kernels (``biped_mj.jit.kernel``) on the constant arrays
+gathered in ``DynamicsData``; ``FastPath``'s methods are thin wrappers around them, and the
+tracker's own kernel (``controllers.tracker``) calls them directly, so the closed loop runs one
+physics step with no Python in it (``biped_mj.rollout``). The kernels are cached on disk: the
 first run compiles them (some seconds), later runs load them.
 
 Why not MuJoCo's own M and qfrc_bias
@@ -69,10 +69,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from biped_mj.bridge import Bridge, joint_permutation
+from biped_mj.jit import kernel
 from biped_mj.model import N_COORD, Biped, _TermSet
 from biped_mj.reference import StrideTable
 
@@ -91,6 +91,7 @@ class DynamicsData(NamedTuple):
     a_joint: Array  # (8, 9): joint angles theta = a_joint @ q[2:]
     hip_terms: Array  # (n, 4): hip - toe as terms (angle column, c0, slide column or -1, c1)
     com_terms: Array  # (n, 4): whole-body COM - toe, same form
+    toe_w_terms: Array  # (n, 4): swing toe - support toe, same form
     lin_ptr: IntArray  # (217,): X_top = L @ v(q, qd), L sparse by rows (CSR): row pointers
     lin_col: IntArray  # column (index into v) of each nonzero of L
     lin_val: Array  # value of each nonzero of L
@@ -109,7 +110,7 @@ class DynamicsData(NamedTuple):
 
 
 # --------------------------------------------------------------------------- kernels
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def point_rel(terms: Array, q: Array, qd: Array, rates: bool) -> tuple[float, float, float, float]:
     """Point minus support toe (dx, dy) in m and its rate (dvx, dvy) in m/s (0 unless
     ``rates``): sum of (c0 + c1 q_s) u(q_k), u = (-sin, cos)."""
@@ -131,7 +132,7 @@ def point_rel(terms: Array, q: Array, qd: Array, rates: bool) -> tuple[float, fl
     return dx, dy, dvx, dvy
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def paper_state_k(
     dd: DynamicsData, qpos: Array, qvel: Array, support: int, stance: bool, q: Array, qd: Array
 ) -> None:
@@ -156,14 +157,14 @@ def paper_state_k(
         qd[1] = qvel[1] - dvy
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def hip_angle_k(dd: DynamicsData, q: Array, qd: Array) -> tuple[float, float]:
     """psi (rad) and psi rate (rad/s) of the toe -> hip line."""
     dx, dy, dvx, dvy = point_rel(dd.hip_terms, q, qd, True)
     return math.atan2(-dx, dy), (-dvx * dy + dx * dvy) / (dx * dx + dy * dy)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def dynamics_k(dd: DynamicsData, q: Array, qd: Array) -> Array:
     """[M_w | h_w] (11, 12) at (q, qd) into the scratch ``dd.rm`` (module docstring)."""
     col_e, col_r, ks = dd.col_e, dd.col_r, dd.ks
@@ -206,7 +207,7 @@ def dynamics_k(dd: DynamicsData, q: Array, qd: Array) -> Array:
     return rm
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def computed_torque_k(
     dd: DynamicsData, q: Array, qd: Array, p_mat: Array, n_vec: Array, ydd: Array,
     flight: bool, gf: Array,
@@ -214,7 +215,15 @@ def computed_torque_k(
     """wdd (11,) that gives the outputs the accelerations ``ydd`` (8,) with the passive rows
     satisfied (stance: base fixed), and the generalized forces M_w wdd + h_w into ``gf``
     (11,); the outputs' right inverse ``p_mat`` (9, 8) and null vector ``n_vec`` (9,)."""
-    rm = dynamics_k(dd, q, qd)
+    return solve_k(dd, dynamics_k(dd, q, qd), p_mat, n_vec, ydd, flight, gf)
+
+
+@kernel(inline="always")
+def solve_k(
+    dd: DynamicsData, rm: Array, p_mat: Array, n_vec: Array, ydd: Array, flight: bool,
+    gf: Array,
+) -> Array:
+    """``computed_torque_k`` on [M_w | h_w] = ``rm`` (11, 12) already evaluated."""
     u0 = dd.u0
     for i in range(9):
         a = 0.0
@@ -327,6 +336,7 @@ class FastPath:
             a_joint=np.ascontiguousarray(model.joint_matrix[1:]),
             hip_terms=_point_terms(points, points.coef[i_hip]),
             com_terms=_point_terms(coms, mean),
+            toe_w_terms=_point_terms(points, points.coef[model.point_names.index("toe_w")]),
             lin_ptr=np.searchsorted(rows, np.arange(lin.shape[0] + 1)).astype(np.int64),
             lin_col=cols.astype(np.int64),
             lin_val=lin[rows, cols],
@@ -470,7 +480,7 @@ class TableData(NamedTuple):
     dtau: float  # s
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def tau_of_psi_k(td: TableData, psi: float) -> float:
     """Stance time of the reference hip angle ``psi``: ``StrideTable.tau_of_psi`` (linear
     interpolation of tau over -psi, clamped at the ends, as ``np.interp``; by bisection)."""
@@ -490,7 +500,7 @@ def tau_of_psi_k(td: TableData, psi: float) -> float:
     return fp[lo] + (x - xp[lo]) * (fp[hi] - fp[lo]) / (xp[hi] - xp[lo])
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def dpsi_dtau_k(td: TableData, tau: float) -> float:
     """Slope of the reference hip angle in stance (rad/s): ``StrideTable.dpsi_dtau``."""
     i = min(max(int(tau / td.dtau), 0), td.neg_psi.size - 2)

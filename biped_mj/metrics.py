@@ -59,15 +59,22 @@ def analytic_on_trajectory(robot: str, arrays: dict[str, Array]) -> dict[str, Ar
 
 def single_stance_mask(arrays: dict[str, Array], settle: float = 0.01) -> Array:
     """Samples of established single stance: the tracker in stance, the support toe loaded,
-    at least ``settle`` s after touchdown (the landing transient of the soft contact) and not
-    the last step before lift-off."""
+    at least ``settle`` s after the toe took the load in this stance (the landing transient of
+    the soft contact; a touchdown may be sensed before the load arrives) and not the last step
+    before lift-off."""
     t, phase = arrays["t"], arrays["phase"]
     stance = phase == 0
-    starts = np.flatnonzero(np.diff(np.r_[1, phase]) != 0)
-    since = np.zeros_like(t)
-    for a in starts:
-        since[a:] = t[a:] - t[a]
     loaded = arrays["grf"][np.arange(len(t)), arrays["support"], 2] > CONTACT_FORCE_MIN
+    since = np.full_like(t, -np.inf)
+    start = None  # time the support toe took the load in the current stance
+    for i in range(len(t)):
+        if not stance[i]:
+            start = None
+            continue
+        if start is None and loaded[i]:
+            start = t[i]
+        if start is not None:
+            since[i] = t[i] - start
     last = np.r_[np.diff(phase) != 0, True]
     return stance & loaded & (since >= settle) & ~last
 

@@ -33,13 +33,14 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.extending import intrinsic
 from numpy.typing import NDArray
 from tqdm import tqdm
 
 from biped_mj.bridge import Bridge
 from biped_mj.gait import load_trajectory
+from biped_mj.jit import kernel
 from biped_mj.metrics import CONTACT_FORCE_MIN
 from biped_mj.mjcf import mjcf_path
 from biped_mj.model import Biped
@@ -155,7 +156,7 @@ def floor_geoms(m: mujoco.MjModel) -> FloorGeoms:
     )
 
 
-@njit(cache=True)
+@kernel
 def floor_touch(
     fg: FloorGeoms, geom_xpos: Array, geom_xmat: Array, touch: NDArray[np.bool_]
 ) -> int:
@@ -272,8 +273,7 @@ class ClosedLoop:
         # contact sensors of the previous step (acceleration stage, so one step old)
         toe_force = d.sensordata[self.fn_adr]
         mujoco.mj_step1(m, d)
-        touch = self._touch()
-        toe_force[~touch] = 0.0
+        self._touch()
         if not self.fell and d.qpos[1] < FALL_HIP_HEIGHT:
             self.fell, self.reason = True, f"hip below {FALL_HIP_HEIGHT} m"
         if self.fell:
@@ -395,7 +395,7 @@ def _mujoco_step_functions() -> tuple[int, int]:
                  for n in ("mj_step1", "mj_step2"))
 
 
-@njit(cache=True)
+@kernel
 def _run_loop(su, v, log, c, st, vi, vf, n_stop, stride_stop, room):  # noqa: ANN001, ANN202
     """Step until ``n_stop`` steps are logged, the stride counter reaches ``stride_stop``,
     the event log has fewer than ``room`` free slots, a fall, or an instability."""
@@ -418,9 +418,6 @@ def _run_loop(su, v, log, c, st, vi, vf, n_stop, stride_stop, room):  # noqa: AN
         toe_force[0], toe_force[1] = v.sensordata[fn0], v.sensordata[fn1]
         _call_c(su.step1, su.model_address, su.data_address)
         hit = floor_touch(su.floor, v.geom_xpos, v.geom_xmat, touch)
-        for k in range(2):
-            if not touch[k]:
-                toe_force[k] = 0.0
         if hit >= 0:
             vi[_FELL], vi[_FALL_GEOM] = 1, hit
             break

@@ -8,9 +8,18 @@ the legs swapped, is one return):
 
     z = [q2..q9, qd1..qd9]   (17; q1 follows from psi = psi*, the base is the fixed toe)
 
-The return map P: z_k -> z_{k+1} is linearised by central differences about the fixed point
-found by running the nominal closed loop; its eigenvalues are the Floquet multipliers. Each
-crossing is located between two physics steps by linear interpolation in psi.
+The return map P: z_k -> z_{k+1} is linearised about the fixed point found by running the
+nominal closed loop; the eigenvalues of its Jacobian are the Floquet multipliers. Each crossing
+is located between two physics steps by linear interpolation in psi.
+
+The Jacobian is fitted, not differenced once. The loop's events (touchdown, lift-off, the
+toe's load) fall on 1 ms physics steps, so P is piecewise smooth with jumps of the size of one
+step's motion (~1e-3 in rad and rad/s): a central difference of one stride then measures a
+jump as often as a slope, whatever its step. Instead each of the 2 x 17 starts z* +- eps e_i
+is followed over ``STRIDES_PER_START`` strides and the linear map A with dz_{k+1} = A dz_k
+(dz: the deviation from the unperturbed restart from z*, stride by stride) is fitted to all
+these transitions by least squares: the jumps average out
+over ~100 transitions, and a decay over several strides is what stability means.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from biped_mj.rollout import ClosedLoop
 Array = NDArray[np.float64]
 
 N_SECTION = 17
+STRIDES_PER_START = 6  # strides followed from each perturbed start
 
 
 class ReturnMap:
@@ -91,6 +101,15 @@ class ReturnMap:
         qd = np.r_[base_rate, z[8:]]
         return q, qd
 
+    def follow(
+        self, z: Array, base: Array, base_rate: Array, support: int, stride: int, n: int
+    ) -> list[Array]:
+        """P(z), P(P(z)), ...: start at section state z, run ``n`` strides."""
+        out = [self.apply(z, base, base_rate, support, stride)]
+        for k in range(1, n):
+            out.append(self.run_to_section(stride + 1 + k)[0])
+        return out
+
     def apply(self, z: Array, base: Array, base_rate: Array, support: int, stride: int) -> Array:
         """P(z): start at section state z (stance on ``support``), run one stride."""
         lp = self.loop
@@ -103,10 +122,11 @@ class ReturnMap:
 
 
 def floquet(
-    robot: str, gait: str = "consistent", settle: int = 12, eps: float = 1e-4,
+    robot: str, gait: str = "consistent", settle: int = 12, eps: float = 5e-3,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Floquet multipliers of the closed loop of ``robot`` (17 of them) and the fixed point."""
+    """Floquet multipliers of the closed loop of ``robot`` (17 of them) and the fixed point;
+    ``eps`` (rad, m, rad/s, m/s) the size of each start's perturbation (module docstring)."""
     rm = ReturnMap(robot, gait)
     lp = rm.loop
     lp.start(seed=None)
@@ -118,15 +138,24 @@ def floquet(
     base = q[:2].copy()
     base_rate = qd[:2].copy()
     z_star = history[-1]
-    jac = np.zeros((N_SECTION, N_SECTION))
+    # the unperturbed restart from z*, against which each perturbed path is measured (a restart
+    # is not exactly the running loop: the solver's warm start and the tracker's memory are new)
+    ref = [z_star] + rm.follow(z_star, base, base_rate, support, settle, STRIDES_PER_START)
+    before, after = [], []
     bar = tqdm(range(N_SECTION), desc=f"floquet robot {robot}", disable=not progress,
                leave=False)
     for i in bar:
-        dz = np.zeros(N_SECTION)
-        dz[i] = eps
-        plus = rm.apply(z_star + dz, base, base_rate, support, settle)
-        minus = rm.apply(z_star - dz, base, base_rate, support, settle)
-        jac[:, i] = (plus - minus) / (2 * eps)
+        for sign in (1.0, -1.0):
+            dz = np.zeros(N_SECTION)
+            dz[i] = sign * eps
+            path = [z_star + dz] + rm.follow(z_star + dz, base, base_rate, support, settle,
+                                             STRIDES_PER_START)
+            dev = [z - z0 for z, z0 in zip(path, ref, strict=True)]
+            before += dev[:-1]
+            after += dev[1:]
+    # dz_{k+1} = A dz_k for every transition: after = before @ A^T
+    jac = np.linalg.lstsq(np.array(before), np.array(after), rcond=None)[0].T
+    residual = np.array(after) - np.array(before) @ jac.T
     mult = np.linalg.eigvals(jac)
     order = np.argsort(-np.abs(mult))
     mult = mult[order]
@@ -138,6 +167,8 @@ def floquet(
         "psi_star_rad": rm.psi_star,
         "coordinates": "z = [q2..q9, qd1..qd9] (paper frame)",
         "epsilon": eps,
+        "strides_per_start": STRIDES_PER_START,
+        "fit_residual_rms": float(np.sqrt(np.mean(residual**2))),
         "multipliers_real": mult.real,
         "multipliers_imag": mult.imag,
         "multipliers_abs": np.abs(mult),

@@ -51,7 +51,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from biped_mj.bridge import Bridge
@@ -67,7 +66,9 @@ from biped_mj.fastpath import (
     point_rel,
     tau_of_psi_k,
 )
+from biped_mj.jit import kernel
 from biped_mj.model import Biped
+from biped_mj.params import PARAMS
 from biped_mj.reference import StrideTable
 
 Array = NDArray[np.float64]
@@ -75,12 +76,13 @@ IntArray = NDArray[np.int64]
 
 STANCE, FLIGHT = 0, 1
 JOINTS = 2  # output set of relative joints only (a stance toe that carries no load)
-HIP_S, HIP_W, KNEE_W = 2, 3, 4  # rows of model.JOINT_NAMES
+HIP_S, HIP_W, KNEE_W, ANKLE_W = 2, 3, 4, 5  # rows of model.JOINT_NAMES
+TOUCH_SLACK = 1e-9  # m: a toe centre this close above one radius still touches (round-off)
 EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
 # TrackerState.si slots
 _PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS = range(7)
 # TrackerState.sf slots
-_T_LIFTOFF, _T_TOUCHDOWN, _TAU, _TAU_RATE, _BLEND_TB = range(5)
+_T_LIFTOFF, _T_TOUCHDOWN, _TAU, _TAU_RATE, _BLEND_TB, _TOE_H, _TOE_HD = range(7)
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,7 @@ class TrackerGains:
     omega: float = 30.0  # rad/s, natural frequency of the output error dynamics
     zeta: float = 1.0  # damping ratio
     k_speed: float = 0.4  # rad of swing-leg touchdown angle per m/s of forward speed error
+    k_speed_slow: float = -1.0  # k_speed for a negative error (too slow); < 0: k_speed
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
     late_reach_speed: float = 0.6  # m/s, the swing toe's descent after the nominal touchdown
@@ -98,14 +101,23 @@ class TrackerGains:
     late_fade: float = 0.0  # s, fade of the landing accelerations after a late touchdown (0: step)
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
+    tap_touchdown: bool = False  # past the nominal touchdown, any toe contact is touchdown
+    toe_servo: bool = False  # in flight, servo the swing toe's height to the reference's
+    servo_from: float = 0.3  # fraction of the flight where the servo starts to fade in
+    servo_to: float = 0.6  # fraction of the flight where it is fully in
 
 
-# Per-robot defaults. Robot I's landing leg moves fast at touchdown and its knee barely moves
-# the toe vertically there, so it reaches with the whole leg, fades the landing accelerations
-# after a late touchdown and extrapolates the reference before an early one.
+# Per-robot defaults. Both servo the landing toe's height in flight and count any contact past
+# the nominal touchdown as touchdown. Robot II steps back less when too slow than it steps
+# forward when too fast. Robot I's landing leg moves fast at touchdown and its knee barely
+# moves the toe vertically there, so it reaches with the whole leg, fades the landing
+# accelerations after a late touchdown and extrapolates the reference before an early one; its
+# foot placement is stiffer.
 ROBOT_GAINS = {
-    "I": TrackerGains(reach_leg=True, late_fade=0.02, early_extrapolate=True),
-    "II": TrackerGains(),
+    "I": TrackerGains(reach_leg=True, late_fade=0.02, early_extrapolate=True, toe_servo=True,
+                      late_reach_speed=0.3, tap_touchdown=True, k_speed=0.5),
+    "II": TrackerGains(toe_servo=True, servo_from=0.2, late_reach_speed=0.3, tap_touchdown=True,
+                       k_speed_slow=0.25),
 }
 
 
@@ -129,6 +141,7 @@ class TrackerConsts(NamedTuple):
     kp: float  # 1/s^2
     kd: float  # 1/s
     k_speed: float
+    k_speed_slow: float
     k_flight_height: float
     blend_time: float
     late_reach_speed: float
@@ -136,13 +149,22 @@ class TrackerConsts(NamedTuple):
     touchdown_force: float
     pinned_force: float
     early_extrapolate: bool
+    h_ref: Array  # (n,): reference swing-toe (sphere centre) height above the floor, m
+    hd_ref: Array  # (n,): its rate, m/s
+    toe_jac: Array  # (8,): swing-toe height per unit output change (swing-leg outputs), m
+    toe_servo: bool
+    tap_touchdown: bool
+    toe_radius: float  # m
+    servo_from: float
+    servo_to: float
 
 
 class TrackerState(NamedTuple):
     """The tracker's mutable state (``_PHASE``.. and ``_T_LIFTOFF``.. name the slots)."""
 
     si: IntArray  # (7,): phase, support, stride, output set, blend pending, blend on, events
-    sf: Array  # (5,): t lift-off, t touchdown (s), tau (s), tau rate, blend time (s)
+    sf: Array  # (7,): t lift-off, t touchdown (s), tau (s), tau rate, blend time (s), swing
+    #              toe height (m) and its rate (m/s)
     correction: Array  # (8,): flight correction of the outputs
     blend_e0: Array  # (8,): output error at the blend start
     blend_e1: Array  # (8,): output rate error at the blend start
@@ -153,17 +175,17 @@ class TrackerState(NamedTuple):
     q: Array  # scratch (11,)
     qd_free: Array  # scratch (11,)
     qd_pinned: Array  # scratch (11,)
-    work: Array  # scratch (8, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces
+    work: Array  # scratch (9, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces x2
 
 
 def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
     st = TrackerState(
-        si=np.zeros(7, dtype=np.int64), sf=np.zeros(5), correction=np.zeros(8),
+        si=np.zeros(7, dtype=np.int64), sf=np.zeros(7), correction=np.zeros(8),
         blend_e0=np.zeros(8), blend_e1=np.zeros(8), liftoff_dv=np.zeros(2),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
-        work=np.zeros((8, 11)),
+        work=np.zeros((9, 11)),
     )
     st.si[_SUPPORT] = support
     st.si[_KEY] = STANCE
@@ -175,19 +197,19 @@ def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
 
 
 # --------------------------------------------------------------------------- kernels
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def stride_phase_support(st: TrackerState) -> tuple[int, int, int]:
     """Stride counter, phase (STANCE, FLIGHT) and support leg (0 left, 1 right)."""
     return st.si[_STRIDE], st.si[_PHASE], st.si[_SUPPORT]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def event_room(st: TrackerState) -> int:
     """Free slots in the event log."""
     return st.ev_kind.size - st.si[_N_EVENTS]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _event(st: TrackerState, kind: int, t: float) -> None:
     n = st.si[_N_EVENTS]
     if n < st.ev_kind.size:  # callers keep room (RunningTracker.ensure_event_room)
@@ -196,7 +218,7 @@ def _event(st: TrackerState, kind: int, t: float) -> None:
         st.si[_N_EVENTS] = n + 1
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _smooth(x: float) -> tuple[float, float, float]:
     """Smoothstep 3x^2 - 2x^3 on [0, 1] (clamped) and its first two derivatives."""
     if x <= 0.0:
@@ -206,7 +228,7 @@ def _smooth(x: float) -> tuple[float, float, float]:
     return 3 * x**2 - 2 * x**3, 6 * x - 6 * x**2, 6 - 12 * x
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
     """Stance time tau (s) of the measured hip angle and its rate."""
     psi, psid = hip_angle_k(c.dyn, q, qd)
@@ -219,7 +241,7 @@ def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
     return tau, psid / slope
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
     """Enter flight and set the touchdown corrections from the state at lift-off. The flight
     is ballistic: the COM's height at the nominal touchdown exceeds the design by dy, so the
@@ -233,12 +255,14 @@ def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) 
     dy = dy_com - c.h_ref_liftoff + dv1 * (c.stride - c.stance)
     for i in range(8):
         st.correction[i] = c.k_flight_height * dy * c.reach_dir[i]
-    st.correction[HIP_W] += -c.k_speed * dv0  # -q4: too fast, foot further forward
+    # -q4: too fast, foot further forward
+    k = c.k_speed if dv0 >= 0.0 else c.k_speed_slow
+    st.correction[HIP_W] += -k * dv0
     st.liftoff_dv[0], st.liftoff_dv[1] = dv0, dv1
     _event(st, 1, t)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _touchdown(st: TrackerState, t: float) -> None:
     st.si[_PHASE] = STANCE
     st.si[_SUPPORT] = 1 - st.si[_SUPPORT]
@@ -249,11 +273,14 @@ def _touchdown(st: TrackerState, t: float) -> None:
     _event(st, 2, t)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _reference(
     c: TrackerConsts, st: TrackerState, t: float, ref: Array, ref_d: Array, ref_dd: Array
 ) -> None:
-    """Output reference of the current phase and its first two time derivatives (8,) each."""
+    """Output reference of the current phase and its first two time derivatives (8,) each.
+
+    Needs the measured outputs y, y_d in ``st.work[0:2]`` and the swing toe's height and rate
+    in ``st.sf`` (``control_k`` puts them there)."""
     y_all = c.y_ref[st.si[_KEY]]
     y, y1, y2 = y_all[0], y_all[1], y_all[2]
     tau, rate = st.sf[_TAU], st.sf[_TAU_RATE]
@@ -265,13 +292,6 @@ def _reference(
     flight = st.si[_PHASE] == FLIGHT
     tf_flight = c.stride - c.stance
     s0, s1, s2 = _smooth((tau - c.stance) / tf_flight)
-    blend = st.si[_BLEND_ON] == 1
-    if blend:
-        tb = st.sf[_BLEND_TB]
-        xb = (t - st.sf[_T_TOUCHDOWN]) / tb
-        if xb >= 1.0:
-            st.si[_BLEND_ON] = 0
-            blend = False
     for j in range(8):
         r = y[i, j] + f * (y[i + 1, j] - y[i, j])
         r1 = (y1[i, j] + f * (y1[i + 1, j] - y1[i, j])) * rate
@@ -299,16 +319,48 @@ def _reference(
             r = r + cj * s0
             r1 = r1 + cj * s1 / tf_flight
             r2 = r2 + cj * s2 / tf_flight**2
-        if blend:
-            # cubic Hermite from the measured output error at touchdown to zero
-            e0, e1 = st.blend_e0[j], st.blend_e1[j]
-            r = r + e0 * (1 - 3 * xb**2 + 2 * xb**3) + e1 * tb * (xb - 2 * xb**2 + xb**3)
-            r1 = r1 + (e0 * (-6 * xb + 6 * xb**2) + e1 * tb * (1 - 4 * xb + 3 * xb**2)) / tb
-            r2 = r2 + (e0 * (-6 + 12 * xb) + e1 * tb * (-4 + 6 * xb)) / tb**2
         ref[j], ref_d[j], ref_dd[j] = r, r1, r2
+    if flight and c.toe_servo:
+        servo = _smooth(((tau - c.stance) / tf_flight - c.servo_from)
+                        / (c.servo_to - c.servo_from))[0]
+        if servo > 0.0:
+            # the swing toe's height if the outputs were at their references, against the
+            # reference height; the reach direction closes the difference (first order)
+            if late > 0.0:  # past the nominal touchdown: on down at the reach speed
+                h_r, hd_r = c.h_ref[-1] - c.late_reach_speed * late, -c.late_reach_speed
+            else:
+                h_r = c.h_ref[i] + f * (c.h_ref[i + 1] - c.h_ref[i])
+                hd_r = (c.hd_ref[i] + f * (c.hd_ref[i + 1] - c.hd_ref[i])) * rate
+            dh, dhd = st.sf[_TOE_H] - h_r, st.sf[_TOE_HD] - hd_r
+            w = st.work
+            for j in range(8):
+                dh += c.toe_jac[j] * (ref[j] - w[0, j])
+                dhd += c.toe_jac[j] * (ref_d[j] - w[1, j])
+            for j in range(8):
+                ref[j] += servo * dh * c.reach_dir[j]
+                ref_d[j] += servo * dhd * c.reach_dir[j]
+    if st.si[_BLEND_ON] == 1:
+        tb = st.sf[_BLEND_TB]
+        xb = (t - st.sf[_T_TOUCHDOWN]) / tb
+        if xb >= 1.0:
+            st.si[_BLEND_ON] = 0
+        else:
+            # cubic Hermite from the measured output error at touchdown to zero
+            for j in range(8):
+                e0, e1 = st.blend_e0[j], st.blend_e1[j]
+                ref[j] += e0 * (1 - 3 * xb**2 + 2 * xb**3) + e1 * tb * (xb - 2 * xb**2 + xb**3)
+                ref_d[j] += (e0 * (-6 * xb + 6 * xb**2) + e1 * tb * (1 - 4 * xb + 3 * xb**2)) / tb
+                ref_dd[j] += (e0 * (-6 + 12 * xb) + e1 * tb * (-4 + 6 * xb)) / tb**2
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
+def _swing_toe_down(c: TrackerConsts, q: Array) -> bool:
+    """Whether the swing toe (a sphere) touches the floor at paper state ``q``."""
+    _, dy, _, _ = point_rel(c.dyn.toe_w_terms, q, q, False)
+    return q[1] + dy <= c.toe_radius + TOUCH_SLACK
+
+
+@kernel(inline="always")
 def _sync_state(c: TrackerConsts, st: TrackerState, qpos: Array, qvel: Array) -> None:
     """Paper state of the current labelling into the scratch q, qd_free, qd_pinned."""
     paper_state_k(c.dyn, qpos, qvel, st.si[_SUPPORT], False, st.q, st.qd_free)
@@ -316,13 +368,15 @@ def _sync_state(c: TrackerConsts, st: TrackerState, qpos: Array, qvel: Array) ->
     st.qd_pinned[0] = st.qd_pinned[1] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def control_k(
     c: TrackerConsts, st: TrackerState, t: float, qpos: Array, qvel: Array, toe_force: Array,
     ctrl: Array,
 ) -> None:
     """Actuator commands (8,) into ``ctrl`` (MuJoCo actuator order) for the state at time
-    ``t``; ``toe_force`` (2,): normal force of the floor on the left and right toe (N)."""
+    ``t``; ``toe_force`` (2,): normal force of the floor on the left and right toe (N), as the
+    contact sensors read it (one physics step old); a toe counts as touching the floor only
+    where the state puts it there (the sphere on the floor plane, MuJoCo's own test)."""
     si, sf = st.si, st.sf
     _sync_state(c, st, qpos, qvel)
     q = st.q
@@ -333,11 +387,17 @@ def control_k(
     if si[_PHASE] == FLIGHT:
         sf[_TAU], sf[_TAU_RATE] = max(c.stance + (t - sf[_T_LIFTOFF]), c.stance), 1.0
         late_enough = t - sf[_T_LIFTOFF] > 0.25 * (c.stride - c.stance)
-        if late_enough and toe_force[1 - si[_SUPPORT]] > c.touchdown_force:
+        f_w = toe_force[1 - si[_SUPPORT]]
+        landed = f_w > c.touchdown_force and _swing_toe_down(c, q)
+        if c.tap_touchdown and sf[_TAU] > c.stride:
+            landed = landed or f_w > 0.0  # past the nominal touchdown any contact lands
+        if late_enough and landed:
             _touchdown(st, t)  # the legs are relabelled: the state anew
             _sync_state(c, st, qpos, qvel)
             sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
-    pinned = si[_PHASE] == STANCE and toe_force[si[_SUPPORT]] > c.pinned_force
+    # the support toe is pinned while it touches the floor and its sensor carries the load
+    pinned = (si[_PHASE] == STANCE and toe_force[si[_SUPPORT]] > c.pinned_force
+              and q[1] <= c.toe_radius + TOUCH_SLACK)
     qd = st.qd_pinned if pinned else st.qd_free
     # an unloaded stance toe: no ground to turn the torso against, so relative joints only
     key = si[_PHASE] if pinned or si[_PHASE] == FLIGHT else JOINTS
@@ -354,6 +414,9 @@ def control_k(
             a += h[i, j] * q[2 + j]
             b += h[i, j] * qd[2 + j]
         y[i], y_d[i] = a, b
+    if c.toe_servo and si[_PHASE] == FLIGHT:
+        _, dy, _, dvy = point_rel(c.dyn.toe_w_terms, q, st.qd_free, True)
+        sf[_TOE_H], sf[_TOE_HD] = q[1] + dy, st.qd_free[1] + dvy
     if si[_BLEND_PENDING] == 1:
         si[_BLEND_PENDING] = 0
         si[_BLEND_ON] = 0
@@ -384,7 +447,7 @@ def control_k(
         st.reference_mj[i] = joints_ref[perm[i]]
 
 
-@njit(cache=True)
+@kernel
 def control_sequence_k(
     c: TrackerConsts, st: TrackerState, t: Array, qpos: Array, qvel: Array, toe_force: Array,
     ctrl: Array,
@@ -413,7 +476,8 @@ class RunningTracker:
         g = self.gains
         a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
         self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
-        for phase, row, col_q in ((STANCE, HIP_S, 6), (FLIGHT, HIP_W, 3), (FLIGHT, HIP_S, 6)):
+        swaps = [(STANCE, HIP_S, 6), (FLIGHT, HIP_W, 3), (FLIGHT, HIP_S, 6)]
+        for phase, row, col_q in swaps:
             # an absolute angle in place of a hip joint: -q7 (torso) or -q4 (swing leg), in
             # MuJoCo's pitch sign; in flight the trailing hip absorbs the angular momentum
             self.outputs[phase][row] = 0.0
@@ -424,7 +488,12 @@ class RunningTracker:
         bases = [self.fast.output_basis(h) for h in hs]
         k_lo = int(round(table.stance / table.dtau))
         c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
-        self.reach_dir = self._reach_direction()
+        self.reach_dir, self.toe_jac = self._reach_direction()
+        h_ref, hd_ref = np.zeros(len(table.q)), np.zeros(len(table.q))
+        r_toe = PARAMS.contact.toe_radius  # the paper's toe point is the sphere's centre
+        for i in range(len(table.q)):  # swing toe above the floor (the support toe's level)
+            _, dy, _, dvy = point_rel(self.fast.data.toe_w_terms, table.q[i], table.qd[i], True)
+            h_ref[i], hd_ref[i] = r_toe + table.q[i, 1] + dy, table.qd[i, 1] + dvy
         self.consts = TrackerConsts(
             dyn=self.fast.data,
             tab=self.fast_table.data,
@@ -443,31 +512,38 @@ class RunningTracker:
             h_ref_liftoff=float(c[0, 1] - table.q[k_lo, 1]),
             stance=float(table.stance), stride=float(table.stride), psi0=float(table.psi[0]),
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega,
-            k_speed=g.k_speed, k_flight_height=g.k_flight_height, blend_time=g.blend_time,
+            k_speed=g.k_speed,
+            k_speed_slow=g.k_speed if g.k_speed_slow < 0 else g.k_speed_slow,
+            k_flight_height=g.k_flight_height, blend_time=g.blend_time,
             late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
             touchdown_force=g.touchdown_force, pinned_force=g.pinned_force,
             early_extrapolate=g.early_extrapolate,
+            h_ref=h_ref, hd_ref=hd_ref, toe_jac=self.toe_jac,
+            toe_servo=g.toe_servo, tap_touchdown=g.tap_touchdown, toe_radius=r_toe,
+            servo_from=g.servo_from, servo_to=g.servo_to,
         )
         self.limits = self.consts.limits
         self.reset()
 
-    def _reach_direction(self) -> Array:
-        """Output change (8,) that lowers the swing toe by 1 m at the landing pose, through the
-        swing knee alone (first order; Robot I knee angle, Robot II slide)."""
+    def _reach_direction(self) -> tuple[Array, Array]:
+        """Output change (8,) that lowers the swing toe by 1 m at the landing pose (first
+        order), and the swing toe's height per unit change of each output (8,).
+
+        The reach is through the swing knee alone (Robot I knee angle, Robot II slide), or with
+        ``reach_leg`` the least-norm change of the swing leg's flight outputs (absolute leg
+        angle, knee, ankle) that keeps the toe where it is horizontally."""
         q = self.table.q[-1:]
-        dy_dq = self.model.point_jacobian("toe_w", q)[0, 1, 2:]  # d y_toe / d q1..q9
-        dy = dy_dq @ np.linalg.inv(self.model.joint_matrix)[:, 1:]  # per joint
-        out = np.zeros(8)
-        if not self.gains.reach_leg:
-            out[KNEE_W] = -1.0 / dy[KNEE_W]
-            return out
-        # the swing leg's flight outputs (absolute leg angle, knee, ankle): the least-norm
-        # change that lowers the toe by 1 m and keeps it where it is horizontally
         m9 = np.vstack([self.model.joint_matrix[:1], self.outputs[FLIGHT]])  # q[2:] -> [toe, y]
         jac = self.model.point_jacobian("toe_w", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
-        cols = [HIP_W, KNEE_W, KNEE_W + 1]
-        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
-        return out
+        cols = [HIP_W, KNEE_W, ANKLE_W]
+        toe_jac = np.zeros(8)
+        toe_jac[cols] = jac[1, cols]
+        out = np.zeros(8)
+        if not self.gains.reach_leg:
+            out[KNEE_W] = -1.0 / toe_jac[KNEE_W]
+        else:
+            out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
+        return out, toe_jac
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
         """Start in stance on leg ``support`` (0 left, 1 right) at time ``t``."""
