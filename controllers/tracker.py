@@ -28,15 +28,28 @@ Method:
   output error (no step in the commanded motion).
 - Stride-to-stride stabilisation in the spirit of Raibert's foot placement (Raibert, "Legged
   robots that balance", MIT Press 1986): during each flight the swing leg's touchdown angle is
-  shifted in proportion to the forward COM velocity error at lift-off.
+  shifted in proportion to the forward COM velocity error at lift-off (``k_speed``; Robot II
+  uses a smaller gain, ``k_speed_slow``, when it is too slow: a big step back skips the start
+  of the next stance and with it part of the push-off).
 - The designed landing is tangential (toe at rest on arrival), so millimetres of height error
   move touchdown by tens of ms. At lift-off the ballistic prediction of the COM height at the
   nominal touchdown shifts the swing toe's target height; a touchdown later than nominal
   continues at the landing rates while the toe reaches down at ``late_reach_speed``.
+- Swing-toe height servo (``toe_servo``): from ``servo_from`` of the flight on, the outputs'
+  references are shifted along the reach direction so that the measured toe height, corrected
+  for the outputs' own tracking errors, follows the reference toe height (to first order): a
+  task-space feedback on the one quantity that times the touchdown. The toe then lands within
+  a few ms of the nominal time at about 0.1 m/s instead of 20 ms late at 0.6 m/s (Robot II).
+- Past the nominal touchdown any toe contact is a touchdown (``tap_touchdown``): a toe that
+  arrives tangentially can skim the floor in 1 ms taps below the 30 N threshold while the body
+  falls onto a leg that the flight model does not load.
 
-The toe counts as pinned only in stance and while its contact force holds; otherwise the
-computed torque uses the flight model (no ground force). Torques are clipped to the actuator
-limits (the MJCF's ctrlrange, from ``biped_mj.params.Actuation``).
+Contact sensing is the sensors' normal force one physics step old (what ``biped_mj.rollout``
+hands over) and the toe's contact with the floor as the state puts it (the sphere on the plane,
+MuJoCo's own test). The toe counts as pinned only in stance and while it touches the floor with
+its sensor carrying ``pinned_force``; otherwise the computed torque uses the flight model (no
+ground force). Torques are clipped to the actuator limits (the MJCF's ctrlrange, from
+``biped_mj.params.Actuation``).
 
 Implementation: the whole per-step law is one ``numba`` kernel, ``control_k``, on the constant
 arrays of ``TrackerConsts`` and the mutable ``TrackerState`` (phase, support, stride, blend,
