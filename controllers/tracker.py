@@ -119,6 +119,18 @@ class TrackerGains:
     servo_from: float = 0.3  # fraction of the flight where the servo starts to fade in
     servo_to: float = 0.6  # fraction of the flight where it is fully in
 
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.servo_from < self.servo_to <= 1.0:
+            raise ValueError(
+                f"servo_from, servo_to = {self.servo_from}, {self.servo_to}: need "
+                "0 <= servo_from < servo_to <= 1 (fractions of the flight)"
+            )
+        if self.omega <= 0.0 or self.blend_time <= 0.0 or self.late_fade < 0.0:
+            raise ValueError(
+                f"omega = {self.omega}, blend_time = {self.blend_time}, late_fade = "
+                f"{self.late_fade}: need omega > 0, blend_time > 0, late_fade >= 0"
+            )
+
 
 # Per-robot defaults. Both servo the landing toe's height in flight and count any contact past
 # the nominal touchdown as touchdown. Robot II steps back less when too slow than it steps

@@ -127,3 +127,14 @@ def test_compiled_loop_reports_instability(capfd: pytest.CaptureFixture[str]) ->
     assert re.search(r"t = 0\.0000 s \(warnings: mjWARN_BADCTRL\)", msg), msg
     assert "qpos = [" in msg
     capfd.readouterr()  # MuJoCo's own printed warning
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("servo_from", 0.7), ("servo_to", 1.5), ("omega", 0.0), ("blend_time", -0.1)],
+)
+def test_bad_gains_are_a_value_error(field: str, value: float) -> None:
+    """Gains the kernel cannot use (an empty servo fade-in, no error dynamics) are refused
+    when made, with the bad value named, not met as a division by zero mid-run."""
+    with pytest.raises(ValueError, match=field):
+        TrackerGains(**{field: value})
