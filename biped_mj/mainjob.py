@@ -43,11 +43,15 @@ def report_row(summary: dict[str, Any]) -> dict[str, str]:
             ),
             "vertical impulse / (M g T)": f"{s['vertical_impulse_over_MgT']:.4f}",
             "fore-aft impulse (N s per stride)": f"{s['fore_aft_impulse_Ns_per_stride']:.3f}",
-            "F_n: analytic vs sensors, RMS / peak": (
+            "F_n: stance model (toe fixed) vs sensors, single stance, RMS / peak": (
                 f"{100 * s['cross_check']['fn_rms_error_over_peak']:.1f} %"
             ),
-            "joint power: analytic vs actuators, RMS / RMS": (
+            "joint power: stance model vs actuators, single stance, RMS / RMS": (
                 f"{100 * s['cross_check']['power_rms_error_over_rms']:.1f} %"
+            ),
+            "floating-base model, every sample: F_n / power": (
+                f"{s['cross_check']['floating_fn_rms_error_over_peak']:.0e} / "
+                f"{s['cross_check']['floating_power_rms_error_over_rms']:.0e}"
             ),
         })
     return row

@@ -49,6 +49,7 @@ def measured_vs_analytic_figure(ro, path: Path, strides: int = 3) -> Path:
     power against the analytic joint power; cumulative energy per stride."""
     a = ro.arrays
     an = analytic_on_trajectory(ro.robot, a)
+    free = analytic_on_trajectory(ro.robot, a, pinned_stance=False)
     bounds = stride_bounds(a["stride"])
     s0 = bounds[-strides][0] if len(bounds) >= strides else 0
     t = a["t"][s0:]
@@ -59,12 +60,17 @@ def measured_vs_analytic_figure(ro, path: Path, strides: int = 3) -> Path:
     p_an = an["power"][s0:]
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=False)
     axes[0].plot(t, fn_meas, "C0", lw=1.5, label="MuJoCo contact sensors")
-    axes[0].plot(t, fn_an, "k--", lw=1.0, label="analytic (Newton on the simulated motion)")
+    axes[0].plot(t, fn_an, "k--", lw=1.0, label="analytic, stance model (toe fixed)")
+    axes[0].plot(t, free["F"][s0:, 1], "C3:", lw=1.0,
+                 label="analytic, floating base (on the sensors' line)")
+    # the stance model's spikes at touchdown (toe not yet fixed) would set the scale
+    axes[0].set_ylim(-0.15 * fn_meas.max(), 1.3 * fn_meas.max())
+    axes[1].set_ylim(1.3 * p_meas.min(), 1.3 * p_meas.max())
     axes[0].set_ylabel("normal GRF (N)")
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"Robot {ro.robot}: measured vs analytic")
     axes[1].plot(t, p_meas, "C1", lw=1.5, label="MuJoCo actuator power")
-    axes[1].plot(t, p_an, "k--", lw=1.0, label="analytic link power")
+    axes[1].plot(t, p_an, "k--", lw=1.0, label="analytic link power, stance model")
     axes[1].set_ylabel("power (W)")
     axes[1].legend(fontsize=8)
     for ax in axes[:2]:

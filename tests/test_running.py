@@ -161,10 +161,10 @@ def test_floquet_multipliers_inside_unit_circle(robot):
 
 
 def test_measured_against_analytic(run20, request):
-    """In established single stance the analytic model on the simulated trajectory and
-    MuJoCo's sensors agree: F_n within 5 % of its peak, joint power within 10 % (RMS), the
-    issue's bounds. The residual is the soft contact: the toe moves ~1 mm, which the paper's
-    stance model (toe fixed) drops."""
+    """In established single stance the paper's stance model (toe fixed) on the simulated
+    trajectory and MuJoCo's sensors agree: F_n within 5 % of its peak, joint power within 10 %
+    (RMS), the issue's bounds. The residual is the soft contact: the toe moves ~1 mm, which
+    the stance model drops (the floating-base model keeps it and agrees to round-off)."""
     from biped_mj.metrics import cross_check
 
     if run20.robot == "I":
@@ -173,6 +173,21 @@ def test_measured_against_analytic(run20, request):
     assert cc["samples"] > 1000
     assert cc["fn_rms_error_over_peak"] <= 0.05
     assert cc["power_rms_error_over_rms"] <= 0.10
+
+
+def test_floating_base_model_equals_the_sensors(run20):
+    """The analytic floating-base equations on the simulated motion (nothing dropped: the toe's
+    motion in the soft contact kept) give MuJoCo's contact-sensor force and actuator power on
+    every sample, both robots. Bound 1e-9: the Lagrangian equals MuJoCo's rigid-body dynamics
+    to ~1e-14 (test_mujoco), the bridge adds round-off; a wrong frame, sign or sensor would be
+    O(1)."""
+    from biped_mj.metrics import cross_check
+
+    cc = cross_check(run20.robot, run20.arrays)
+    assert cc["floating_samples"] > 5000
+    assert cc["floating_fn_rms_error_over_peak"] <= 1e-9
+    assert cc["floating_ft_rms_error_over_peak"] <= 1e-9
+    assert cc["floating_power_rms_error_over_rms"] <= 1e-9
 
 
 def test_energy_is_the_integral_of_the_logged_power(run20):
