@@ -194,7 +194,7 @@ def closed_loop_timing(
     physics on its logged controls (best of ``repeats`` replays of each kind)."""
     from mujoco import rollout as mj_rollout
 
-    from biped_mj.rollout import ClosedLoop, simulate
+    from biped_mj.rollout import ClosedLoop, has_compiled_loop, simulate
 
     gait = gait or bench_gait(robot)
     runs = [
@@ -251,7 +251,7 @@ def closed_loop_timing(
     qpos, qvel = np.ascontiguousarray(ro.arrays["qpos"]), np.ascontiguousarray(ro.arrays["qvel"])
     toe_force = np.zeros((n, 2))
     toe_force[1:] = ro.arrays["grf"][:-1, :, 2]
-    if hasattr(ctl, "consts"):
+    if has_compiled_loop(ctl):
         from controllers.tracker import control_sequence_k
 
         out = np.zeros((n, 8))

@@ -33,7 +33,7 @@ coordinates: q = T w with T = blockdiag(I_2, A^-1), A = ``Biped.joint_matrix``. 
 
    since M = sum m (J_x^T J_x + J_y^T J_y) + sum I (d omega/dq)^2 and V + G = sum J^T m
    (a_0 + g y) (a_0: the COM accelerations at qdd = 0; rotational inertia adds no bias in
-   the plane). Per step this is two trig calls, one matrix-vector and one matrix product.
+   the plane). Per step: a sine and cosine per angle, a sparse product and one matrix product.
 3. The passive rows p of M_w wdd + h_w are zero (stance p = {theta_toe}, with the base fixed:
    wdd_base = 0; flight p = {x_b, y_b, theta_toe}); the joint part of wdd is commanded. Stance
    is one scalar division; in flight the base block of M_w is m_total I_2, so the 3x3 system is
@@ -215,15 +215,7 @@ def computed_torque_k(
     """wdd (11,) that gives the outputs the accelerations ``ydd`` (8,) with the passive rows
     satisfied (stance: base fixed), and the generalized forces M_w wdd + h_w into ``gf``
     (11,); the outputs' right inverse ``p_mat`` (9, 8) and null vector ``n_vec`` (9,)."""
-    return solve_k(dd, dynamics_k(dd, q, qd), p_mat, n_vec, ydd, flight, gf)
-
-
-@kernel(inline="always")
-def solve_k(
-    dd: DynamicsData, rm: Array, p_mat: Array, n_vec: Array, ydd: Array, flight: bool,
-    gf: Array,
-) -> Array:
-    """``computed_torque_k`` on [M_w | h_w] = ``rm`` (11, 12) already evaluated."""
+    rm = dynamics_k(dd, q, qd)
     u0 = dd.u0
     for i in range(9):
         a = 0.0

@@ -9,10 +9,16 @@ Two stepping loops do the same thing: ``ClosedLoop.step`` in Python, for any con
 the ``control(t, qpos, qvel, toe_force)`` interface, and a compiled loop (``numba``) for the
 project's tracker, whose control law is itself a kernel (``controllers.tracker.control_k``). The
 compiled loop calls ``mj_step1`` and ``mj_step2`` of the MuJoCo library that the ``mujoco``
-package ships, through ``ctypes`` on the ``MjModel`` and ``MjData`` addresses, and reads and
-writes the MjData's arrays through numpy views of their buffers, so a physics step has no Python
-in it; ``simulate`` runs it in chunks of ``CHUNK_STEPS`` steps to drive the progress bar. Both
-loops give identical logs (``tests/test_compiled_loop.py``).
+package ships (their addresses looked up with ``ctypes``, the calls made from compiled code by
+a small llvmlite intrinsic on the ``MjModel`` and ``MjData`` addresses), and reads and writes
+the MjData's arrays through numpy views of their buffers, so a physics step has no Python in
+it; ``simulate`` runs it in chunks of ``CHUNK_STEPS`` steps to drive the progress bar. Both
+loops give the same logs (``tests/test_compiled_loop.py``). The compiled loop is used where the
+library's ``mj_version`` is the bindings' own and the controller is the tracker itself (not a
+subclass that changes ``control``); ``simulate(..., compiled=False)`` forces the Python loop.
+One difference remains: a MuJoCo *error* (``mju_error``, e.g. an exhausted arena; not the
+warnings that mark an instability) inside the compiled loop ends the process, where the
+bindings would raise it as a Python exception.
 
 A run ends early, as a result and not a crash, on a fall: any floor contact by a geom other
 than a toe, or the hip below ``FALL_HIP_HEIGHT``. A MuJoCo instability (NaN, a warning) raises
@@ -51,7 +57,7 @@ from controllers.tracker import FLIGHT, control_k, event_room, stride_phase_supp
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-FLIGHT_PHASE = 1  # the ``phase`` column of the logs: 0 stance, 1 flight (DESIGN.md section 5)
+FLIGHT_PHASE = FLIGHT  # the ``phase`` column of the logs: 0 stance, 1 flight (DESIGN.md section 5)
 FALL_HIP_HEIGHT = 0.5  # m: a hip this low is a fall (standing hip height is ~1.11 m)
 
 
@@ -232,6 +238,7 @@ class ClosedLoop:
         self.ctl = (controller_factory or RunningTracker)(self.model, self.table, limits)
         m = self.m
         self.floor_geoms = floor_geoms(m)
+        self._touch = np.zeros(2, dtype=bool)  # toe contacts of the last check (scratch)
         self.torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
         self.grf_adr = [
             int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"grf_{s}")])
@@ -258,14 +265,12 @@ class ClosedLoop:
         qpos, qvel = initial_state(self.bridge, self.table, PARAMS.contact.toe_radius, rng)
         self.set_state(qpos, qvel)
 
-    def _touch(self) -> NDArray[np.bool_]:
-        """Toe contacts (2,) after ``mj_step1``; sets ``fell`` on any other floor contact."""
-        touch = np.zeros(2, dtype=bool)
-        hit = floor_touch(self.floor_geoms, self.d.geom_xpos, self.d.geom_xmat, touch)
+    def _check_floor(self) -> None:
+        """After ``mj_step1``: set ``fell`` on a floor contact by anything but a toe."""
+        hit = floor_touch(self.floor_geoms, self.d.geom_xpos, self.d.geom_xmat, self._touch)
         if hit >= 0:
             self.fell = True
             self.reason = _contact_reason(self.m, hit)
-        return touch
 
     def step(self) -> bool:
         """One physics step; False (nothing stepped) once the robot has fallen."""
@@ -273,7 +278,7 @@ class ClosedLoop:
         # contact sensors of the previous step (acceleration stage, so one step old)
         toe_force = d.sensordata[self.fn_adr]
         mujoco.mj_step1(m, d)
-        self._touch()
+        self._check_floor()
         if not self.fell and d.qpos[1] < FALL_HIP_HEIGHT:
             self.fell, self.reason = True, f"hip below {FALL_HIP_HEIGHT} m"
         if self.fell:
@@ -383,16 +388,31 @@ def _call_c(typingctx, fn, model, data):  # noqa: ANN001, ANN202, ARG001
 
 
 @functools.cache
-def _mujoco_step_functions() -> tuple[int, int]:
+def _mujoco_step_functions() -> tuple[int, int] | None:
     """Addresses of ``mj_step1`` and ``mj_step2`` in the MuJoCo library that the ``mujoco``
-    package ships (the one its bindings load)."""
+    package ships, or None where there is none whose ``mj_version`` is the bindings' own."""
     lib_dir = Path(mujoco.__file__).parent
-    paths = sorted(lib_dir.glob("libmujoco.so*")) + sorted(lib_dir.glob("libmujoco*.dylib"))
-    if not paths:
-        raise RuntimeError(f"no MuJoCo shared library next to {mujoco.__file__}")
-    lib = ctypes.CDLL(str(paths[0]))
-    return tuple(int(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value)  # type: ignore[return-value]
-                 for n in ("mj_step1", "mj_step2"))
+    for path in sorted(lib_dir.glob("libmujoco.so*")) + sorted(lib_dir.glob("libmujoco*.dylib")):
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError:
+            continue
+        lib.mj_version.restype = ctypes.c_int
+        if lib.mj_version() != mujoco.mj_version():
+            continue
+        step1, step2 = (ctypes.cast(getattr(lib, n), ctypes.c_void_p).value
+                        for n in ("mj_step1", "mj_step2"))
+        return int(step1), int(step2)
+    return None
+
+
+def has_compiled_loop(ctl: Any) -> bool:
+    """Whether ``simulate`` steps ``ctl`` with the compiled loop: the tracker itself (its
+    ``control`` not overridden) and a MuJoCo library to call."""
+    from controllers.tracker import RunningTracker
+
+    return (isinstance(ctl, RunningTracker) and type(ctl).control is RunningTracker.control
+            and _mujoco_step_functions() is not None)
 
 
 @kernel
@@ -473,7 +493,10 @@ def _simulate_compiled(
     """``simulate``'s stepping with the compiled loop; returns the steps logged and the wall
     time of the stepping (s; the loop's compilation, before it, not counted)."""
     m, d, ctl = loop.m, loop.d, loop.ctl
-    step1, step2 = _mujoco_step_functions()
+    functions = _mujoco_step_functions()
+    if functions is None:
+        raise RuntimeError("no MuJoCo library matching the bindings for the compiled loop")
+    step1, step2 = functions
     su = _Setup(
         step1=step1, step2=step2, model_address=int(m._address), data_address=int(d._address),
         floor=loop.floor_geoms,
@@ -589,7 +612,7 @@ def simulate(
         "support": np.zeros(n_max, dtype=np.int8),
     }
     bar = tqdm(total=strides, desc=f"run robot {robot}", disable=not progress, leave=False)
-    if compiled and hasattr(ctl, "consts") and hasattr(ctl, "state"):  # the tracker's kernel
+    if compiled and has_compiled_loop(ctl):
         n, wall = _simulate_compiled(loop, _Log(**log), n_max, strides, push, bar)
     else:
         n, wall = _simulate_python(loop, log, n_max, strides, push, bar)

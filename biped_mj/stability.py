@@ -2,9 +2,10 @@
 
 Poincare section: mid-stance, where the stance phase variable psi (toe -> hip angle,
 ``reference.hip_angle``) crosses its reference value at half the stance time. There the
-tracker has no internal state (in stance it is indexed by psi alone), so the closed-loop state
-is the robot's. Section coordinates, paper frame and labels of the stride (so one stride, with
-the legs swapped, is one return):
+tracker's state is the robot's (in stance it is indexed by psi; the touchdown blend is over,
+the flight corrections are zero), so a restart from a section state resets nothing that
+matters. Section coordinates, paper frame and labels of the stride (so one stride, with the
+legs swapped, is one return):
 
     z = [q2..q9, qd1..qd9]   (17; q1 follows from psi = psi*, the base is the fixed toe)
 
@@ -18,8 +19,9 @@ step's motion (~1e-3 in rad and rad/s): a central difference of one stride then 
 jump as often as a slope, whatever its step. Instead each of the 2 x 17 starts z* +- eps e_i
 is followed over ``STRIDES_PER_START`` strides and the linear map A with dz_{k+1} = A dz_k
 (dz: the deviation from the unperturbed restart from z*, stride by stride) is fitted to all
-these transitions by least squares: the jumps average out
-over ~100 transitions, and a decay over several strides is what stability means.
+these transitions (204) by total least squares (``fit_linear_map``; the jumps are in both
+dz_k and dz_{k+1}): the jumps average out, and a decay over several strides is what stability
+means.
 """
 
 from __future__ import annotations
@@ -121,6 +123,16 @@ class ReturnMap:
         return z1
 
 
+def fit_linear_map(before: Array, after: Array) -> Array:
+    """A (d, d) with after ~ before @ A^T, by total least squares: both sides carry the same
+    event-timing noise, and ordinary least squares would shrink A (errors in the variables).
+    ``before``, ``after``: (n, d) deviations, n >= 2 d."""
+    d = before.shape[1]
+    _, _, vt = np.linalg.svd(np.hstack([before, after]))
+    v = vt.T
+    return (-v[:d, d:] @ np.linalg.inv(v[d:, d:])).T
+
+
 def floquet(
     robot: str, gait: str = "consistent", settle: int = 12, eps: float = 5e-3,
     progress: bool = True,
@@ -153,9 +165,7 @@ def floquet(
             dev = [z - z0 for z, z0 in zip(path, ref, strict=True)]
             before += dev[:-1]
             after += dev[1:]
-    # dz_{k+1} = A dz_k for every transition: after = before @ A^T
-    jac = np.linalg.lstsq(np.array(before), np.array(after), rcond=None)[0].T
-    residual = np.array(after) - np.array(before) @ jac.T
+    jac = fit_linear_map(np.array(before), np.array(after))
     mult = np.linalg.eigvals(jac)
     order = np.argsort(-np.abs(mult))
     mult = mult[order]
@@ -168,7 +178,6 @@ def floquet(
         "coordinates": "z = [q2..q9, qd1..qd9] (paper frame)",
         "epsilon": eps,
         "strides_per_start": STRIDES_PER_START,
-        "fit_residual_rms": float(np.sqrt(np.mean(residual**2))),
         "multipliers_real": mult.real,
         "multipliers_imag": mult.imag,
         "multipliers_abs": np.abs(mult),

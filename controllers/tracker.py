@@ -22,8 +22,9 @@ Method:
   of the toe -> hip line (hybrid zero dynamics: Westervelt, Grizzle and Koditschek, IEEE TAC
   2003; for running Chevallereau, Westervelt and Grizzle, IJRR 2005), so the controller never
   fights the passive rotation about the toe. In flight it runs on the clock from lift-off.
-- Events: lift-off when psi reaches the end of stance; touchdown when the swing toe's contact
-  sensor carries ``touchdown_force`` (contact sensing, not the clock). Legs are relabelled at
+- Events: lift-off when psi reaches the end of stance; touchdown, once a quarter of the flight
+  has passed, when the swing toe touches the floor and its contact sensor carries
+  ``touchdown_force`` (contact sensing, not the clock). Legs are relabelled at
   each touchdown, and the stance reference is entered through a cubic blend from the measured
   output error (no step in the commanded motion).
 - Stride-to-stride stabilisation in the spirit of Raibert's foot placement (Raibert, "Legged
@@ -40,9 +41,10 @@ Method:
   for the outputs' own tracking errors, follows the reference toe height (to first order): a
   task-space feedback on the one quantity that times the touchdown. The toe then lands within
   a few ms of the nominal time at about 0.1 m/s instead of 20 ms late at 0.6 m/s (Robot II).
-- Past the nominal touchdown any toe contact is a touchdown (``tap_touchdown``): a toe that
-  arrives tangentially can skim the floor in 1 ms taps below the 30 N threshold while the body
-  falls onto a leg that the flight model does not load.
+- Past the nominal touchdown any force on the swing toe's sensor is a touchdown
+  (``tap_touchdown``), even if the toe has bounced off since: a toe that arrives tangentially
+  can skim the floor in 1 ms taps below the 30 N threshold while the body falls onto a leg
+  that the flight model does not load.
 
 Contact sensing is the sensors' normal force one physics step old (what ``biped_mj.rollout``
 hands over) and the toe's contact with the floor as the state puts it (the sphere on the plane,
@@ -66,7 +68,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_mj.bridge import Bridge
 from biped_mj.fastpath import (
     DynamicsData,
     FastPath,
@@ -95,7 +96,7 @@ EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
 # TrackerState.si slots
 _PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS = range(7)
 # TrackerState.sf slots
-_T_LIFTOFF, _T_TOUCHDOWN, _TAU, _TAU_RATE, _BLEND_TB, _TOE_H, _TOE_HD = range(7)
+_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _TOE_H, _TOE_HD = range(6)
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class TrackerGains:
     omega: float = 30.0  # rad/s, natural frequency of the output error dynamics
     zeta: float = 1.0  # damping ratio
     k_speed: float = 0.4  # rad of swing-leg touchdown angle per m/s of forward speed error
-    k_speed_slow: float = -1.0  # k_speed for a negative error (too slow); < 0: k_speed
+    k_speed_slow: float | None = None  # k_speed for a negative error (too slow); None: k_speed
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
     late_reach_speed: float = 0.6  # m/s, the swing toe's descent after the nominal touchdown
@@ -188,8 +189,8 @@ class TrackerState(NamedTuple):
     """The tracker's mutable state (``_PHASE``.. and ``_T_LIFTOFF``.. name the slots)."""
 
     si: IntArray  # (7,): phase, support, stride, output set, blend pending, blend on, events
-    sf: Array  # (7,): t lift-off, t touchdown (s), tau (s), tau rate, blend time (s), swing
-    #              toe height (m) and its rate (m/s)
+    sf: Array  # (6,): t lift-off, t the blend started (s), tau (s), tau rate, swing toe
+    #              height (m) and its rate (m/s)
     correction: Array  # (8,): flight correction of the outputs
     blend_e0: Array  # (8,): output error at the blend start
     blend_e1: Array  # (8,): output rate error at the blend start
@@ -200,21 +201,21 @@ class TrackerState(NamedTuple):
     q: Array  # scratch (11,)
     qd_free: Array  # scratch (11,)
     qd_pinned: Array  # scratch (11,)
-    work: Array  # scratch (9, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces x2
+    work: Array  # scratch (8, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces
 
 
 def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
     st = TrackerState(
-        si=np.zeros(7, dtype=np.int64), sf=np.zeros(7), correction=np.zeros(8),
+        si=np.zeros(7, dtype=np.int64), sf=np.zeros(6), correction=np.zeros(8),
         blend_e0=np.zeros(8), blend_e1=np.zeros(8), liftoff_dv=np.zeros(2),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
-        work=np.zeros((9, 11)),
+        work=np.zeros((8, 11)),
     )
     st.si[_SUPPORT] = support
     st.si[_KEY] = STANCE
-    st.sf[_T_LIFTOFF] = st.sf[_T_TOUCHDOWN] = t
+    st.sf[_T_LIFTOFF] = st.sf[_T_BLEND] = t
     st.sf[_TAU_RATE] = 1.0
     st.si[_N_EVENTS] = 1
     st.ev_t[0] = t
@@ -293,7 +294,7 @@ def _touchdown(st: TrackerState, t: float) -> None:
     st.si[_SUPPORT] = 1 - st.si[_SUPPORT]
     st.si[_STRIDE] += 1
     st.correction[:] = 0.0
-    st.sf[_T_TOUCHDOWN] = t
+    st.sf[_T_BLEND] = t
     st.si[_BLEND_PENDING] = 1
     _event(st, 2, t)
 
@@ -365,8 +366,8 @@ def _reference(
                 ref[j] += servo * dh * c.reach_dir[j]
                 ref_d[j] += servo * dhd * c.reach_dir[j]
     if st.si[_BLEND_ON] == 1:
-        tb = st.sf[_BLEND_TB]
-        xb = (t - st.sf[_T_TOUCHDOWN]) / tb
+        tb = c.blend_time
+        xb = (t - st.sf[_T_BLEND]) / tb
         if xb >= 1.0:
             st.si[_BLEND_ON] = 0
         else:
@@ -449,9 +450,8 @@ def control_k(
         for i in range(8):
             st.blend_e0[i] = y[i] - ref[i]
             st.blend_e1[i] = y_d[i] - ref_d[i]
-        sf[_BLEND_TB] = c.blend_time
         si[_BLEND_ON] = 1
-        sf[_T_TOUCHDOWN] = t
+        sf[_T_BLEND] = t
     _reference(c, st, t, ref, ref_d, ref_dd)
     for i in range(8):
         cmd[i] = ref_dd[i] + c.kd * (ref_d[i] - y_d[i]) + c.kp * (ref[i] - y[i])
@@ -493,7 +493,6 @@ class RunningTracker:
         self, model: Biped, table: StrideTable, limits: Array, gains: TrackerGains | None = None
     ) -> None:
         self.model = model
-        self.bridge = Bridge(model)
         self.table = table
         self.fast = FastPath(model)
         self.fast_table = FastTable(table)
@@ -538,7 +537,7 @@ class RunningTracker:
             stance=float(table.stance), stride=float(table.stride), psi0=float(table.psi[0]),
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega,
             k_speed=g.k_speed,
-            k_speed_slow=g.k_speed if g.k_speed_slow < 0 else g.k_speed_slow,
+            k_speed_slow=g.k_speed if g.k_speed_slow is None else g.k_speed_slow,
             k_flight_height=g.k_flight_height, blend_time=g.blend_time,
             late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
             touchdown_force=g.touchdown_force, pinned_force=g.pinned_force,

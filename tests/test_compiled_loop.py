@@ -18,8 +18,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_mj.rollout import ClosedLoop, Push, SimulationError, floor_touch, simulate
-from controllers.tracker import RunningTracker, TrackerGains
+from biped_mj.rollout import (
+    ClosedLoop,
+    Push,
+    SimulationError,
+    floor_touch,
+    has_compiled_loop,
+    simulate,
+)
+from controllers.tracker import RunningTracker, TrackerGains, new_state
 
 TOL = 1e-9
 
@@ -40,19 +47,30 @@ def test_compiled_loop_equals_python_loop(robot: str) -> None:
             assert np.abs(x - y).max() <= TOL, key
 
 
+class _SmallLog(RunningTracker):
+    """The tracker with an event log of 4 slots to begin with (``control`` is the tracker's
+    own, so ``simulate`` still runs the compiled loop)."""
+
+    def reset(self, support: int = 0, t: float = 0.0) -> None:
+        self.state = new_state(support, t, capacity=4)
+
+
 def test_event_log_grows_past_its_capacity() -> None:
-    """The tracker's event log is a fixed array the loop refills between chunks: a long run
-    logs every lift-off and touchdown, in time order."""
-    ro = simulate("II", strides=12, seed=0, progress=False)
+    """The tracker's event log is a fixed array the loop refills between chunks: a run that
+    starts with 4 slots logs every lift-off and touchdown of 12 strides, in time order."""
+    holder: list[RunningTracker] = []
+
+    def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
+        holder.append(_SmallLog(model, table, limits))
+        return holder[-1]
+
+    ro = simulate("II", strides=12, seed=0, progress=False, controller_factory=factory)
+    assert has_compiled_loop(holder[0])
     events = ro.summary["events"]
     assert [e[0] for e in events] == ["start"] + ["liftoff", "touchdown"] * 12
     times = [e[1] for e in events]
     assert times == sorted(times)
-    loop = ClosedLoop("II", "consistent")
-    loop.ctl.reset()
-    assert loop.ctl.state.ev_kind.size < len(events) * 20  # small, so growth is exercised
-    loop.ctl.ensure_event_room(len(events) * 20)
-    assert loop.ctl.state.ev_kind.size >= len(events) * 20
+    assert holder[0].state.ev_kind.size >= len(events) > 4
 
 
 class _Limp:
@@ -104,7 +122,7 @@ def test_floor_rule_equals_mujoco_contacts(controller: str) -> None:
         assert (hit >= 0) == ref_other
         seen["toe"].add(tuple(touch))
         seen["other"] += ref_other
-        toe_force = np.where(touch, d.sensordata[loop.fn_adr], 0.0)
+        toe_force = d.sensordata[loop.fn_adr].copy()  # last step's, as the loops hand it over
         d.ctrl[:] = loop.ctl.control(d.time, d.qpos, d.qvel, toe_force)
         mujoco.mj_step2(m, d)
     if controller == "tracker":  # single stance on each toe and flight all occurred
@@ -114,13 +132,16 @@ def test_floor_rule_equals_mujoco_contacts(controller: str) -> None:
         assert seen["other"] > 0
 
 
-def test_compiled_loop_reports_instability(capfd: pytest.CaptureFixture[str]) -> None:
+def test_compiled_loop_reports_instability(
+    capfd: pytest.CaptureFixture[str], tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A NaN torque from the tracker kernel (NaN gains) is MuJoCo's bad-control warning: the
     compiled loop stops at once and raises with the time and the state."""
 
     def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
         return RunningTracker(model, table, limits, TrackerGains(omega=float("nan")))
 
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     with pytest.raises(SimulationError) as info:
         simulate("II", strides=1, controller_factory=factory, progress=False)
     msg = str(info.value)

@@ -28,9 +28,10 @@ ROBOTS = ("I", "II")
 
 ROBOT_I_OFF_CYCLE = pytest.mark.xfail(
     strict=True,
-    reason="Robot I runs without falling at 1.945 m/s, but lands 20 ms late with its toe "
-    "further back than designed, so its stances are 11 % short (0.238 s) and its flights 11 % "
-    "long (0.223 s); its landing transient leaves F_n 6.6 % of peak off the toe-fixed model",
+    reason="Robot I runs without falling at 1.94 m/s, but lands 20-25 ms late with its toe "
+    "further back than designed, so its stances are 11-12 % short and its flights 11-13 % long "
+    "(20 and 100 strides); its landing transient leaves F_n 6.6 % of peak off the toe-fixed "
+    "stance model (the floating-base model agrees to round-off)",
 )
 
 
@@ -149,10 +150,11 @@ def test_tracker_on_the_analytic_model(robot):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_floquet_multipliers_inside_unit_circle(robot):
     """The return map (mid-stance section, biped_mj.stability) is contracting: every Floquet
-    multiplier inside the unit circle. The Jacobian is fitted to 34 perturbed starts (5e-3
-    in rad, m, rad/s) followed over 6 strides each; with 1 ms event timing the leading
-    multiplier moves by about 0.05 between perturbation sizes 5e-3 and 1e-2 (measured: Robot
-    I 0.49-0.64, Robot II 0.92-0.97), below the bound of 1 either way."""
+    multiplier inside the unit circle. The Jacobian is fitted (total least squares) to 34
+    perturbed starts (5e-3 in rad, m, rad/s) followed over 6 strides each. With 1 ms event
+    timing the leading multiplier depends on the perturbation size and the settling strides
+    (measured over 5e-3 and 1e-2, 8 and 12 strides: Robot I 0.60-0.78, Robot II 0.91-0.96;
+    ordinary least squares gives Robot I 0.49-0.64), below the bound of 1 throughout."""
     from biped_mj.stability import floquet
 
     res = floquet(robot, "consistent", settle=8, eps=5e-3, progress=False)
