@@ -115,7 +115,7 @@ class TrackerGains:
     late_fade: float = 0.0  # s, fade of the landing accelerations after a late touchdown (0: step)
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
-    tap_touchdown: bool = False  # past the nominal touchdown, any toe contact is touchdown
+    tap_touchdown: bool = False  # past the nominal touchdown, any swing-toe force is touchdown
     toe_servo: bool = False  # in flight, servo the swing toe's height to the reference's
     servo_from: float = 0.3  # fraction of the flight where the servo starts to fade in
     servo_to: float = 0.6  # fraction of the flight where it is fully in
@@ -416,7 +416,7 @@ def control_k(
         f_w = toe_force[1 - si[_SUPPORT]]
         landed = f_w > c.touchdown_force and _swing_toe_down(c, q)
         if c.tap_touchdown and sf[_TAU] > c.stride:
-            landed = landed or f_w > 0.0  # past the nominal touchdown any contact lands
+            landed = landed or f_w > 0.0  # past the nominal touchdown any sensed force lands
         if late_enough and landed:
             _touchdown(st, t)  # the legs are relabelled: the state anew
             _sync_state(c, st, qpos, qvel)
