@@ -194,7 +194,6 @@ class TrackerState(NamedTuple):
     correction: Array  # (8,): flight correction of the outputs
     blend_e0: Array  # (8,): output error at the blend start
     blend_e1: Array  # (8,): output rate error at the blend start
-    liftoff_dv: Array  # (2,): COM velocity error at the last lift-off, m/s
     reference_mj: Array  # (8,): last joint reference, MuJoCo joint order
     ev_kind: IntArray  # (capacity,): event codes (``EVENT_NAMES``)
     ev_t: Array  # (capacity,): event times, s
@@ -208,7 +207,7 @@ def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
     st = TrackerState(
         si=np.zeros(7, dtype=np.int64), sf=np.zeros(6), correction=np.zeros(8),
-        blend_e0=np.zeros(8), blend_e1=np.zeros(8), liftoff_dv=np.zeros(2),
+        blend_e0=np.zeros(8), blend_e1=np.zeros(8),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
         work=np.zeros((8, 11)),
@@ -284,7 +283,6 @@ def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) 
     # -q4: too fast, foot further forward
     k = c.k_speed if dv0 >= 0.0 else c.k_speed_slow
     st.correction[HIP_W] += -k * dv0
-    st.liftoff_dv[0], st.liftoff_dv[1] = dv0, dv1
     _event(st, 1, t)
 
 
@@ -380,13 +378,6 @@ def _reference(
 
 
 @kernel(inline="always")
-def _swing_toe_down(c: TrackerConsts, q: Array) -> bool:
-    """Whether the swing toe (a sphere) touches the floor at paper state ``q``."""
-    _, dy, _, _ = point_rel(c.dyn.toe_w_terms, q, q, False)
-    return q[1] + dy <= c.toe_radius + TOUCH_SLACK
-
-
-@kernel(inline="always")
 def _sync_state(c: TrackerConsts, st: TrackerState, qpos: Array, qvel: Array) -> None:
     """Paper state of the current labelling into the scratch q, qd_free, qd_pinned."""
     paper_state_k(c.dyn, qpos, qvel, st.si[_SUPPORT], False, st.q, st.qd_free)
@@ -413,8 +404,12 @@ def control_k(
     if si[_PHASE] == FLIGHT:
         sf[_TAU], sf[_TAU_RATE] = max(c.stance + (t - sf[_T_LIFTOFF]), c.stance), 1.0
         late_enough = t - sf[_T_LIFTOFF] > 0.25 * (c.stride - c.stance)
+        # the swing toe's (sphere centre's) height above the floor and its rate: the touch
+        # test here, the toe-height servo in the reference
+        _, dy, _, dvy = point_rel(c.dyn.toe_w_terms, q, st.qd_free, True)
+        sf[_TOE_H], sf[_TOE_HD] = q[1] + dy, st.qd_free[1] + dvy
         f_w = toe_force[1 - si[_SUPPORT]]
-        landed = f_w > c.touchdown_force and _swing_toe_down(c, q)
+        landed = f_w > c.touchdown_force and sf[_TOE_H] <= c.toe_radius + TOUCH_SLACK
         if c.tap_touchdown and sf[_TAU] > c.stride:
             landed = landed or f_w > 0.0  # past the nominal touchdown any sensed force lands
         if late_enough and landed:
@@ -440,9 +435,6 @@ def control_k(
             a += h[i, j] * q[2 + j]
             b += h[i, j] * qd[2 + j]
         y[i], y_d[i] = a, b
-    if c.toe_servo and si[_PHASE] == FLIGHT:
-        _, dy, _, dvy = point_rel(c.dyn.toe_w_terms, q, st.qd_free, True)
-        sf[_TOE_H], sf[_TOE_HD] = q[1] + dy, st.qd_free[1] + dvy
     if si[_BLEND_PENDING] == 1:
         si[_BLEND_PENDING] = 0
         si[_BLEND_ON] = 0
@@ -612,11 +604,6 @@ class RunningTracker:
     def correction(self) -> Array:
         """(8,) the current flight correction of the outputs."""
         return self.state.correction.copy()
-
-    @property
-    def liftoff_velocity_error(self) -> Array:
-        """(2,) m/s, COM velocity error at the last lift-off."""
-        return self.state.liftoff_dv.copy()
 
     @property
     def reference_mj(self) -> Array:
