@@ -21,6 +21,7 @@ Array = NDArray[np.float64]
 
 SETTLE_STRIDES = 3  # strides after the start that are not counted as steady
 CONTACT_FORCE_MIN = 1.0  # N: a toe with less normal force than this is not in contact
+STANCE_LOAD_MIN = 0.05  # of the body weight: below, a loaded toe is landing or leaving
 
 
 def stride_bounds(stride: NDArray[np.int_]) -> list[tuple[int, int]]:
@@ -63,13 +64,18 @@ def analytic_on_trajectory(
 
 
 def single_stance_mask(arrays: dict[str, Array], settle: float = 0.01) -> Array:
-    """Samples of established single stance: the tracker in stance, the support toe loaded,
-    at least ``settle`` s after the toe took the load in this stance (the landing transient of
-    the soft contact; a touchdown may be sensed before the load arrives) and not the last step
-    before lift-off."""
+    """Samples of established single stance in the steady strides (``SETTLE_STRIDES`` on):
+    the tracker in stance, the support toe carrying at least ``STANCE_LOAD_MIN`` of the body
+    weight, at least ``settle`` s after the toe took the load in this stance (the landing
+    transient of the soft contact; a touchdown may be sensed before the load arrives) and not
+    the last step before lift-off. Below that load the toe is on its way off the floor (it
+    rises at ~20 m/s^2 in the last 1-2 ms of contact), which the toe-fixed model does not
+    describe."""
     t, phase = arrays["t"], arrays["phase"]
-    stance = phase == 0
-    loaded = arrays["grf"][np.arange(len(t)), arrays["support"], 2] > CONTACT_FORCE_MIN
+    stance = (phase == 0) & (arrays["stride"] >= SETTLE_STRIDES)
+    fn = arrays["grf"][np.arange(len(t)), arrays["support"], 2]
+    loaded = fn > CONTACT_FORCE_MIN
+    weight = sum(PARAMS.body.link(i).m for i in range(1, 10)) * PARAMS.g
     since = np.full_like(t, -np.inf)
     start = None  # time the support toe took the load in the current stance
     for i in range(len(t)):
@@ -81,7 +87,7 @@ def single_stance_mask(arrays: dict[str, Array], settle: float = 0.01) -> Array:
         if start is not None:
             since[i] = t[i] - start
     last = np.r_[np.diff(phase) != 0, True]
-    return stance & loaded & (since >= settle) & ~last
+    return stance & (fn > STANCE_LOAD_MIN * weight) & (since >= settle) & ~last
 
 
 def cross_check(robot: str, arrays: dict[str, Array]) -> dict[str, float]:

@@ -96,7 +96,7 @@ EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
 # TrackerState.si slots
 _PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS = range(7)
 # TrackerState.sf slots
-_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _TOE_H, _TOE_HD = range(6)
+_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _TOE_H, _TOE_HD, _T_TOUCHDOWN = range(7)
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,7 @@ class TrackerGains:
     zeta: float = 1.0  # damping ratio
     k_speed: float = 0.4  # rad of swing-leg touchdown angle per m/s of forward speed error
     k_speed_slow: float | None = None  # k_speed for a negative error (too slow); None: k_speed
+    speed_band: float = 0.0  # m/s, k_speed_slow to k_speed smoothly across +-speed_band (0: a step)
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
     late_reach_speed: float = 0.6  # m/s, the swing toe's descent after the nominal touchdown
@@ -119,12 +120,18 @@ class TrackerGains:
     toe_servo: bool = False  # in flight, servo the swing toe's height to the reference's
     servo_from: float = 0.3  # fraction of the flight where the servo starts to fade in
     servo_to: float = 0.6  # fraction of the flight where it is fully in
+    press: bool = False  # early in stance, press an unloaded support toe onto the floor
+    servo_omega: float | None = None  # rad/s, the toe height's error bandwidth; None: omega
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.servo_from < self.servo_to <= 1.0:
             raise ValueError(
                 f"servo_from, servo_to = {self.servo_from}, {self.servo_to}: need "
                 "0 <= servo_from < servo_to <= 1 (fractions of the flight)"
+            )
+        if self.servo_omega is not None and self.servo_omega < self.omega:
+            raise ValueError(
+                f"servo_omega = {self.servo_omega}: need None or >= omega = {self.omega}"
             )
         if self.omega <= 0.0 or self.blend_time <= 0.0 or self.late_fade < 0.0:
             raise ValueError(
@@ -141,7 +148,8 @@ class TrackerGains:
 # foot placement is stiffer.
 ROBOT_GAINS = {
     "I": TrackerGains(reach_leg=True, late_fade=0.02, early_extrapolate=True, toe_servo=True,
-                      late_reach_speed=0.3, tap_touchdown=True, k_speed=0.5),
+                      late_reach_speed=0.3, tap_touchdown=True, servo_omega=120.0, press=True,
+                      k_speed=0.2, k_speed_slow=0.7, speed_band=0.03),
     "II": TrackerGains(toe_servo=True, servo_from=0.2, late_reach_speed=0.3, tap_touchdown=True,
                        k_speed_slow=0.25),
 }
@@ -168,6 +176,7 @@ class TrackerConsts(NamedTuple):
     kd: float  # 1/s
     k_speed: float
     k_speed_slow: float
+    speed_band: float
     k_flight_height: float
     blend_time: float
     late_reach_speed: float
@@ -178,11 +187,16 @@ class TrackerConsts(NamedTuple):
     h_ref: Array  # (n,): reference swing-toe (sphere centre) height above the floor, m
     hd_ref: Array  # (n,): its rate, m/s
     toe_jac: Array  # (8,): swing-toe height per unit output change (swing-leg outputs), m
+    press_dir: Array  # (8,): relative-joint change lowering the support toe by 1 m (landing)
+    press_jac: Array  # (8,): support-toe height per unit relative-joint change, m
+    press: bool
     toe_servo: bool
     tap_touchdown: bool
     toe_radius: float  # m
     servo_from: float
     servo_to: float
+    kp_toe: float  # 1/s^2, toe-height gains on top of kp, kd (servo_omega over omega)
+    kd_toe: float  # 1/s
 
 
 class TrackerState(NamedTuple):
@@ -206,7 +220,7 @@ class TrackerState(NamedTuple):
 def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
     st = TrackerState(
-        si=np.zeros(7, dtype=np.int64), sf=np.zeros(6), correction=np.zeros(8),
+        si=np.zeros(7, dtype=np.int64), sf=np.zeros(7), correction=np.zeros(8),
         blend_e0=np.zeros(8), blend_e1=np.zeros(8),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
@@ -281,8 +295,14 @@ def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) 
     for i in range(8):
         st.correction[i] = c.k_flight_height * dy * c.reach_dir[i]
     # -q4: too fast, foot further forward
-    k = c.k_speed if dv0 >= 0.0 else c.k_speed_slow
-    st.correction[HIP_W] += -k * dv0
+    if c.speed_band > 0.0:
+        # slope k_speed_slow well below zero error, k_speed well above, smooth across the band
+        b = c.speed_band
+        k_mid, k_half = 0.5 * (c.k_speed + c.k_speed_slow), 0.5 * (c.k_speed - c.k_speed_slow)
+        shift = k_mid * dv0 + k_half * (math.sqrt(dv0**2 + b**2) - b)
+    else:
+        shift = (c.k_speed if dv0 >= 0.0 else c.k_speed_slow) * dv0
+    st.correction[HIP_W] -= shift
     _event(st, 1, t)
 
 
@@ -292,7 +312,7 @@ def _touchdown(st: TrackerState, t: float) -> None:
     st.si[_SUPPORT] = 1 - st.si[_SUPPORT]
     st.si[_STRIDE] += 1
     st.correction[:] = 0.0
-    st.sf[_T_BLEND] = t
+    st.sf[_T_BLEND] = st.sf[_T_TOUCHDOWN] = t
     st.si[_BLEND_PENDING] = 1
     _event(st, 2, t)
 
@@ -356,6 +376,8 @@ def _reference(
                 h_r = c.h_ref[i] + f * (c.h_ref[i + 1] - c.h_ref[i])
                 hd_r = (c.hd_ref[i] + f * (c.hd_ref[i + 1] - c.hd_ref[i])) * rate
             dh, dhd = st.sf[_TOE_H] - h_r, st.sf[_TOE_HD] - hd_r
+            # the toe's own, stiffer error dynamics on top of the outputs' (servo_omega)
+            extra = servo * (c.kp_toe * dh + c.kd_toe * dhd)
             w = st.work
             for j in range(8):
                 dh += c.toe_jac[j] * (ref[j] - w[0, j])
@@ -363,6 +385,23 @@ def _reference(
             for j in range(8):
                 ref[j] += servo * dh * c.reach_dir[j]
                 ref_d[j] += servo * dhd * c.reach_dir[j]
+                ref_dd[j] += extra * c.reach_dir[j]
+    if (c.press and not flight and st.si[_KEY] == JOINTS and tau < 0.5 * c.stance
+            and st.si[_STRIDE] > 0):
+        # a landing toe that carries no load yet: on down at the reach speed from the
+        # touchdown on, with the toe servo's stiffness, until the floor takes the load
+        v = c.late_reach_speed
+        h_r = c.toe_radius - v * (t - st.sf[_T_TOUCHDOWN])
+        dh, dhd = st.q[1] - h_r, st.qd_free[1] + v
+        extra = c.kp_toe * dh + c.kd_toe * dhd
+        w = st.work
+        for j in range(8):
+            dh += c.press_jac[j] * (ref[j] - w[0, j])
+            dhd += c.press_jac[j] * (ref_d[j] - w[1, j])
+        for j in range(8):
+            ref[j] += dh * c.press_dir[j]
+            ref_d[j] += dhd * c.press_dir[j]
+            ref_dd[j] += extra * c.press_dir[j]
     if st.si[_BLEND_ON] == 1:
         tb = c.blend_time
         xb = (t - st.sf[_T_BLEND]) / tb
@@ -490,6 +529,7 @@ class RunningTracker:
         self.fast_table = FastTable(table)
         self.gains = gains or ROBOT_GAINS[model.robot]
         g = self.gains
+        w_toe = g.omega if g.servo_omega is None else g.servo_omega
         a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
         self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
         swaps = [(STANCE, HIP_S, 6), (FLIGHT, HIP_W, 3), (FLIGHT, HIP_S, 6)]
@@ -505,6 +545,7 @@ class RunningTracker:
         k_lo = int(round(table.stance / table.dtau))
         c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
         self.reach_dir, self.toe_jac = self._reach_direction()
+        self.press_dir, self.press_jac = self._press_direction()
         h_ref, hd_ref = np.zeros(len(table.q)), np.zeros(len(table.q))
         r_toe = PARAMS.contact.toe_radius  # the paper's toe point is the sphere's centre
         for i in range(len(table.q)):  # swing toe above the floor (the support toe's level)
@@ -523,6 +564,7 @@ class RunningTracker:
                 np.stack([x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd)]) for h in hs
             ])),
             reach_dir=self.reach_dir,
+            press_dir=self.press_dir, press_jac=self.press_jac, press=g.press,
             limits=np.asarray(limits, dtype=float).copy(),
             v_ref_liftoff=np.ascontiguousarray(cv[0]),
             h_ref_liftoff=float(c[0, 1] - table.q[k_lo, 1]),
@@ -530,6 +572,7 @@ class RunningTracker:
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega,
             k_speed=g.k_speed,
             k_speed_slow=g.k_speed if g.k_speed_slow is None else g.k_speed_slow,
+            speed_band=g.speed_band,
             k_flight_height=g.k_flight_height, blend_time=g.blend_time,
             late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
             touchdown_force=g.touchdown_force, pinned_force=g.pinned_force,
@@ -537,6 +580,7 @@ class RunningTracker:
             h_ref=h_ref, hd_ref=hd_ref, toe_jac=self.toe_jac,
             toe_servo=g.toe_servo, tap_touchdown=g.tap_touchdown, toe_radius=r_toe,
             servo_from=g.servo_from, servo_to=g.servo_to,
+            kp_toe=w_toe**2 - g.omega**2, kd_toe=2.0 * g.zeta * (w_toe - g.omega),
         )
         self.limits = self.consts.limits
         self.reset()
@@ -560,6 +604,21 @@ class RunningTracker:
         else:
             out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
         return out, toe_jac
+
+    def _press_direction(self) -> tuple[Array, Array]:
+        """Relative-joint change (8,) that lowers the support toe by 1 m below the hip at the
+        touchdown pose (first order, torso angle held, the toe kept where it is horizontally;
+        ankle, knee and hip of the support leg), and the toe's height per unit change of each
+        relative joint (8,)."""
+        q = self.table.q[:1]
+        m9 = np.vstack([self.outputs[STANCE][HIP_S], self.outputs[JOINTS]])  # torso, joints
+        jac = -self.model.point_jacobian("hip", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
+        cols = [0, 1, HIP_S]  # ankle_s, knee_s, hip_s
+        press_jac = np.zeros(8)
+        press_jac[cols] = jac[1, cols]
+        out = np.zeros(8)
+        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
+        return out, press_jac
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
         """Start in stance on leg ``support`` (0 left, 1 right) at time ``t``."""

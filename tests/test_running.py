@@ -26,15 +26,6 @@ from controllers.tracker import RunningTracker
 ROBOTS = ("I", "II")
 
 
-ROBOT_I_OFF_CYCLE = pytest.mark.xfail(
-    strict=True,
-    reason="Robot I runs without falling at 1.94 m/s, but lands 20-25 ms late with its toe "
-    "further back than designed, so its stances are 11-12 % short and its flights 11-13 % long "
-    "(20 and 100 strides); its landing transient leaves F_n 6.6 % of peak off the toe-fixed "
-    "stance model (the floating-base model agrees to round-off)",
-)
-
-
 @pytest.fixture(scope="module", params=ROBOTS)
 def run20(request):
     ro = simulate(request.param, "consistent", strides=20, seed=0, progress=False)
@@ -50,9 +41,7 @@ def test_twenty_strides_without_a_fall(run20):
         assert np.isfinite(run20.arrays[k]).all()
 
 
-def test_speed_and_timing_of_the_designed_cycle(run20, request):
-    if run20.robot == "I":
-        request.applymarker(ROBOT_I_OFF_CYCLE)
+def test_speed_and_timing_of_the_designed_cycle(run20):
     s = run20.summary
     assert abs(s["speed_mps"] - 2.0) <= 0.06
     assert abs(s["stance_s"] - 0.267) <= 0.1 * 0.267
@@ -75,14 +64,16 @@ def test_vertical_impulse_carries_the_weight(run20):
 
 
 @pytest.mark.parametrize("impulse", [10.0, -10.0], ids=["forward", "backward"])
-def test_push_is_survived(impulse):
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_push_is_survived(robot, impulse):
     """A 10 N s push, forward or backward, on the torso at the apex of stride 10's flight (the
     issue's test): no fall, and within 20 strides the speed is back in the 2.0 +/- 0.06 m/s
-    band. Robot II; see the README for the pushes each robot survives."""
+    band (the mean of the last 5 strides). See the README for the pushes each robot survives
+    over more seeds."""
     from biped_mj.metrics import stride_bounds
 
     push = Push(stride=10, impulse_x=impulse)  # N s
-    ro = simulate("II", "consistent", strides=30, push=push, seed=0, progress=False)
+    ro = simulate(robot, "consistent", strides=30, push=push, seed=0, progress=False)
     assert not ro.summary["fell"], ro.summary["fall_reason"]
     assert ro.summary["strides_completed"] == 30
     a = ro.arrays
@@ -153,8 +144,8 @@ def test_floquet_multipliers_inside_unit_circle(robot):
     multiplier inside the unit circle. The Jacobian is fitted (total least squares) to 34
     perturbed starts (5e-3 in rad, m, rad/s) followed over 6 strides each. With 1 ms event
     timing the leading multiplier depends on the perturbation size and the settling strides
-    (measured over 5e-3 and 1e-2, 8 and 12 strides: Robot I 0.60-0.78, Robot II 0.91-0.96;
-    ordinary least squares gives Robot I 0.49-0.64), below the bound of 1 throughout."""
+    (measured over 5e-3 and 1e-2, 8 and 12 strides: Robot I 0.48-0.73, Robot II 0.91-0.96),
+    below the bound of 1 throughout."""
     from biped_mj.stability import floquet
 
     res = floquet(robot, "consistent", settle=8, eps=5e-3, progress=False)
@@ -162,15 +153,13 @@ def test_floquet_multipliers_inside_unit_circle(robot):
     assert res["max_abs_multiplier"] < 1.0
 
 
-def test_measured_against_analytic(run20, request):
+def test_measured_against_analytic(run20):
     """In established single stance the paper's stance model (toe fixed) on the simulated
     trajectory and MuJoCo's sensors agree: F_n within 5 % of its peak, joint power within 10 %
     (RMS), the issue's bounds. The residual is the soft contact: the toe moves ~1 mm, which
     the stance model drops (the floating-base model keeps it and agrees to round-off)."""
     from biped_mj.metrics import cross_check
 
-    if run20.robot == "I":
-        request.applymarker(ROBOT_I_OFF_CYCLE)
     cc = cross_check(run20.robot, run20.arrays)
     assert cc["samples"] > 1000
     assert cc["fn_rms_error_over_peak"] <= 0.05
@@ -194,8 +183,8 @@ def test_floating_base_model_equals_the_sensors(run20):
 
 def test_energy_is_the_integral_of_the_logged_power(run20):
     """Per-stride E_abs and E_net of the summary equal a direct sum of the logged actuator
-    power over the steady strides (rectangle rule at the 1 ms step, same samples), and for
-    Robot II the actuator work in established single stance matches the analytic joint work on
+    power over the steady strides (rectangle rule at the 1 ms step, same samples), and the
+    actuator work in established single stance matches the analytic joint work on
     the simulated motion within 10 % of the absolute work there (the power cross-check's bound,
     integrated; touchdown transients are outside the toe-fixed stance model)."""
     from biped_mj.metrics import (
@@ -214,8 +203,7 @@ def test_energy_is_the_integral_of_the_logged_power(run20):
     e_net = np.mean([p[s0:s1].sum() * dt for s0, s1 in bounds])
     assert run20.summary["energy_abs_J_per_stride"] == pytest.approx(e_abs, rel=1e-12)
     assert run20.summary["energy_net_J_per_stride"] == pytest.approx(e_net, rel=1e-12, abs=1e-9)
-    if run20.robot == "II":
-        sel = single_stance_mask(a)
-        w_an = analytic_on_trajectory("II", a)["power"][sel].sum() * dt
-        w_mj = p[sel].sum(axis=1).sum() * dt
-        assert abs(w_an - w_mj) <= 0.1 * np.abs(p[sel]).sum() * dt
+    sel = single_stance_mask(a)
+    w_an = analytic_on_trajectory(run20.robot, a)["power"][sel].sum() * dt
+    w_mj = p[sel].sum(axis=1).sum() * dt
+    assert abs(w_an - w_mj) <= 0.1 * np.abs(p[sel]).sum() * dt
