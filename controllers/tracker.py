@@ -29,9 +29,16 @@ Method:
   output error (no step in the commanded motion).
 - Stride-to-stride stabilisation in the spirit of Raibert's foot placement (Raibert, "Legged
   robots that balance", MIT Press 1986): during each flight the swing leg's touchdown angle is
-  shifted in proportion to the forward COM velocity error at lift-off (``k_speed``; Robot II
-  uses a smaller gain, ``k_speed_slow``, when it is too slow: a big step back skips the start
-  of the next stance and with it part of the push-off).
+  shifted in proportion to the forward COM velocity error at lift-off, with one gain when too
+  fast (``k_speed``) and another when too slow (``k_speed_slow``), joined smoothly across
+  +-``speed_band`` (a step at zero error, ``speed_band`` 0, makes the return map kink at the
+  operating point: Robot I then cycles through an early landing every 3-4 strides). Robot II
+  steps back gently (a big step back skips the start of the next stance and with it part of
+  the push-off). Robot I steps back firmly: made to land where the design puts the foot (by
+  an earlier landing or a toe pinned sooner) it settles at 1.70 m/s, so it runs with the foot about 0.03 rad
+  further back, held by a steady speed error of 0.03 rad / k_speed_slow. It steps forward
+  gently: a foot far forward lands on a nearly straight knee, where the toe servo's reach
+  direction (fixed at the designed landing pose) no longer lowers the toe as it should.
 - The designed landing is tangential (toe at rest on arrival), so millimetres of height error
   move touchdown by tens of ms. At lift-off the ballistic prediction of the COM height at the
   nominal touchdown shifts the swing toe's target height; a touchdown later than nominal
@@ -41,6 +48,15 @@ Method:
   for the outputs' own tracking errors, follows the reference toe height (to first order): a
   task-space feedback on the one quantity that times the touchdown. The toe then lands within
   a few ms of the nominal time at about 0.1 m/s instead of 20 ms late at 0.6 m/s (Robot II).
+  ``servo_omega`` gives the toe-height error its own, higher bandwidth (an extra PD term along
+  the reach direction in the commanded acceleration): at the outputs' 30 rad/s Robot I's toe
+  stalls 2.5 mm up for the last 30 ms of the flight (the error dynamics are too slow for the
+  reference's deceleration onto the floor); at 120 rad/s it follows to 0.5 mm.
+- Press (``press``): early in a stance whose toe touches but carries no load yet (a
+  tangential landing is sensed by a 1 ms tap, and the toe can hover a millimetre up for 25 ms
+  while the body falls), the support leg's relative joints are shifted so that the toe goes on
+  down at ``late_reach_speed`` from the touchdown, with the toe servo's stiffness, until the
+  floor takes the load. Robot I's load then arrives within 1-6 ms of the touchdown.
 - Past the nominal touchdown any force on the swing toe's sensor is a touchdown
   (``tap_touchdown``), even if the toe has bounced off since: a toe that arrives tangentially
   can skim the floor in 1 ms taps below the 30 N threshold while the body falls onto a leg
@@ -129,6 +145,8 @@ class TrackerGains:
                 f"servo_from, servo_to = {self.servo_from}, {self.servo_to}: need "
                 "0 <= servo_from < servo_to <= 1 (fractions of the flight)"
             )
+        if self.speed_band < 0.0:
+            raise ValueError(f"speed_band = {self.speed_band}: need speed_band >= 0 (m/s)")
         if self.servo_omega is not None and self.servo_omega < self.omega:
             raise ValueError(
                 f"servo_omega = {self.servo_omega}: need None or >= omega = {self.omega}"
@@ -143,9 +161,12 @@ class TrackerGains:
 # Per-robot defaults. Both servo the landing toe's height in flight and count any contact past
 # the nominal touchdown as touchdown. Robot II steps back less when too slow than it steps
 # forward when too fast. Robot I's landing leg moves fast at touchdown and its knee barely
-# moves the toe vertically there, so it reaches with the whole leg, fades the landing
-# accelerations after a late touchdown and extrapolates the reference before an early one; its
-# foot placement is stiffer.
+# moves the toe vertically there, so it reaches with the whole leg, servoes the toe height at
+# 120 rad/s, presses an unloaded landing toe onto the floor, fades the landing accelerations
+# after a late touchdown and extrapolates the reference before an early one; it steps back
+# firmly when too slow and forward gently when too fast (measured over 0.2-0.3 x 0.6-0.8 x
+# 0.02-0.05: the chosen point has the cleanest steady cycle with a speed margin and one failed
+# push in 120).
 ROBOT_GAINS = {
     "I": TrackerGains(reach_leg=True, late_fade=0.02, early_extrapolate=True, toe_servo=True,
                       late_reach_speed=0.3, tap_touchdown=True, servo_omega=120.0, press=True,
@@ -268,6 +289,17 @@ def _smooth(x: float) -> tuple[float, float, float]:
 
 
 @kernel(inline="always")
+def placement_shift(k_fast: float, k_slow: float, band: float, dv: float) -> float:
+    """Foot-placement shift (rad) for a forward velocity error ``dv`` (m/s): slope ``k_slow``
+    well below zero error and ``k_fast`` well above, joined smoothly across +-``band`` (a
+    hyperbola; ``band`` 0: the two lines meeting at zero)."""
+    if band > 0.0:
+        k_mid, k_half = 0.5 * (k_fast + k_slow), 0.5 * (k_fast - k_slow)
+        return k_mid * dv + k_half * (math.sqrt(dv**2 + band**2) - band)
+    return (k_fast if dv >= 0.0 else k_slow) * dv
+
+
+@kernel(inline="always")
 def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
     """Stance time tau (s) of the measured hip angle and its rate."""
     psi, psid = hip_angle_k(c.dyn, q, qd)
@@ -295,14 +327,7 @@ def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) 
     for i in range(8):
         st.correction[i] = c.k_flight_height * dy * c.reach_dir[i]
     # -q4: too fast, foot further forward
-    if c.speed_band > 0.0:
-        # slope k_speed_slow well below zero error, k_speed well above, smooth across the band
-        b = c.speed_band
-        k_mid, k_half = 0.5 * (c.k_speed + c.k_speed_slow), 0.5 * (c.k_speed - c.k_speed_slow)
-        shift = k_mid * dv0 + k_half * (math.sqrt(dv0**2 + b**2) - b)
-    else:
-        shift = (c.k_speed if dv0 >= 0.0 else c.k_speed_slow) * dv0
-    st.correction[HIP_W] -= shift
+    st.correction[HIP_W] -= placement_shift(c.k_speed, c.k_speed_slow, c.speed_band, dv0)
     _event(st, 1, t)
 
 
