@@ -56,7 +56,9 @@ Method:
   tangential landing is sensed by a 1 ms tap, and the toe can hover a millimetre up for 25 ms
   while the body falls), the support leg's relative joints are shifted so that the toe goes on
   down at ``late_reach_speed`` from the touchdown, with the toe servo's stiffness, until the
-  floor takes the load. Robot I's load then arrives within 1-6 ms of the touchdown.
+  floor takes the load. Robot I's load then arrives within 1-6 ms of the touchdown; Robot II
+  no longer falls after a +2 N s push (5 seeds of 6 did, by a tap, a hover and a toe that
+  slid forward as the load arrived).
 - Past the nominal touchdown any force on the swing toe's sensor is a touchdown
   (``tap_touchdown``), even if the toe has bounced off since: a toe that arrives tangentially
   can skim the floor in 1 ms taps below the 30 N threshold while the body falls onto a leg
@@ -158,11 +160,12 @@ class TrackerGains:
             )
 
 
-# Per-robot defaults. Both servo the landing toe's height in flight and count any contact past
-# the nominal touchdown as touchdown. Robot II steps back less when too slow than it steps
+# Per-robot defaults. Both servo the landing toe's height in flight, count any contact past
+# the nominal touchdown as touchdown and press an unloaded landing toe onto the floor. Robot II
+# steps back less when too slow than it steps
 # forward when too fast. Robot I's landing leg moves fast at touchdown and its knee barely
 # moves the toe vertically there, so it reaches with the whole leg, servoes the toe height at
-# 120 rad/s, presses an unloaded landing toe onto the floor, fades the landing accelerations
+# 120 rad/s, fades the landing accelerations
 # after a late touchdown and extrapolates the reference before an early one; it steps back
 # firmly when too slow and forward gently when too fast (measured over 0.2-0.3 x 0.6-0.8 x
 # 0.02-0.05: the chosen point has the cleanest steady cycle with a speed margin and one failed
@@ -172,7 +175,7 @@ ROBOT_GAINS = {
                       late_reach_speed=0.3, tap_touchdown=True, servo_omega=120.0, press=True,
                       k_speed=0.2, k_speed_slow=0.7, speed_band=0.03),
     "II": TrackerGains(toe_servo=True, servo_from=0.2, late_reach_speed=0.3, tap_touchdown=True,
-                       k_speed_slow=0.25),
+                       k_speed_slow=0.25, press=True),
 }
 
 
@@ -632,9 +635,10 @@ class RunningTracker:
 
     def _press_direction(self) -> tuple[Array, Array]:
         """Relative-joint change (8,) that lowers the support toe by 1 m below the hip at the
-        touchdown pose (first order, torso angle held, the toe kept where it is horizontally;
-        ankle, knee and hip of the support leg), and the toe's height per unit change of each
-        relative joint (8,)."""
+        touchdown pose (first order, torso angle held), and the toe's height per unit change of
+        each relative joint (8,). The change is the support knee's alone (Robot II's slide) or,
+        with ``reach_leg``, the least-norm change of ankle, knee and hip that keeps the toe
+        where it is horizontally, as for the swing leg's reach."""
         q = self.table.q[:1]
         m9 = np.vstack([self.outputs[STANCE][HIP_S], self.outputs[JOINTS]])  # torso, joints
         jac = -self.model.point_jacobian("hip", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
@@ -642,7 +646,10 @@ class RunningTracker:
         press_jac = np.zeros(8)
         press_jac[cols] = jac[1, cols]
         out = np.zeros(8)
-        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
+        if not self.gains.reach_leg:  # the knee alone, as the swing leg reaches
+            out[1] = -1.0 / press_jac[1]
+        else:
+            out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
         return out, press_jac
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
