@@ -48,6 +48,28 @@ def test_speed_and_timing_of_the_designed_cycle(run20):
     assert abs(s["flight_s"] - 0.2) <= 0.1 * 0.2
 
 
+def test_landings_on_time_and_loaded(run20):
+    """Each steady touchdown comes within 10 ms of the nominal flight time (0.2 s) and the new
+    support toe carries 5 % of the body weight within 10 ms of it: what the swing-toe servo and
+    the press are for (measured: Robot I 1 ms early, loaded in 4-5 ms; Robot II 6-7 ms late,
+    loaded at once). Without them Robot I landed 25 ms late and then hovered unloaded for
+    25 ms; 10 ms is half the issue's 10 % band on the flight."""
+    from biped_mj.metrics import SETTLE_STRIDES
+
+    a, ev = run20.arrays, run20.summary["events"]
+    weight = sum(PARAMS.body.link(i).m for i in range(1, 10)) * PARAMS.g
+    lift = [t for k, t in ev if k == "liftoff"]
+    touch = [t for k, t in ev if k == "touchdown"][SETTLE_STRIDES:-1]
+    assert len(touch) >= 15
+    for t in touch:
+        flight = t - max(x for x in lift if x < t)
+        assert abs(flight - 0.2) <= 0.01, (t, flight)
+        i = int(np.searchsorted(a["t"], t))
+        support = int(a["support"][i + 1])
+        loaded = np.flatnonzero(a["grf"][i:, support, 2] > 0.05 * weight)
+        assert loaded.size and a["t"][i + loaded[0]] - a["t"][i] <= 0.01, t
+
+
 def test_contacts_inside_friction_cone(run20):
     grf = run20.arrays["grf"]
     fn = grf[..., 2]
