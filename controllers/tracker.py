@@ -51,7 +51,8 @@ Method:
   ``servo_omega`` gives the toe-height error its own, higher bandwidth (an extra PD term along
   the reach direction in the commanded acceleration): at the outputs' 30 rad/s Robot I's toe
   stalls 2.5 mm up for the last 30 ms of the flight (the error dynamics are too slow for the
-  reference's deceleration onto the floor); at 120 rad/s it follows to 0.5 mm.
+  reference's deceleration onto the floor); at 120 rad/s it follows to 0.5 mm (Robot I runs
+  on its designed cycle for 100-140 rad/s; see the README for the window).
 - Press (``press``): early in a stance whose toe touches but carries no load yet (a
   tangential landing is sensed by a 1 ms tap, and the toe can hover a millimetre up for 25 ms
   while the body falls), the support leg's relative joints are shifted so that the toe goes on
