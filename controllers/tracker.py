@@ -35,10 +35,11 @@ Method:
   operating point: Robot I then cycles through an early landing every 3-4 strides). Robot II
   steps back gently (a big step back skips the start of the next stance and with it part of
   the push-off). Robot I steps back firmly: made to land where the design puts the foot (by
-  an earlier landing or a toe pinned sooner) it settles at 1.70 m/s, so it runs with the foot about 0.03 rad
-  further back, held by a steady speed error of 0.03 rad / k_speed_slow. It steps forward
-  gently: a foot far forward lands on a nearly straight knee, where the toe servo's reach
-  direction (fixed at the designed landing pose) no longer lowers the toe as it should.
+  an earlier landing or a toe pinned sooner) it settles at 1.70 m/s, so it runs with the foot
+  about 0.03 rad further back, held by a steady speed error of 0.03 rad / k_speed_slow. It
+  steps forward gently: a foot far forward lands on a nearly straight knee, where the toe
+  servo's reach direction (fixed at the designed landing pose) no longer lowers the toe as it
+  should.
 - The designed landing is tangential (toe at rest on arrival), so millimetres of height error
   move touchdown by tens of ms. At lift-off the ballistic prediction of the COM height at the
   nominal touchdown shifts the swing toe's target height; a touchdown later than nominal
@@ -57,9 +58,9 @@ Method:
   tangential landing is sensed by a 1 ms tap, and the toe can hover a millimetre up for 25 ms
   while the body falls), the support leg's relative joints are shifted so that the toe goes on
   down at ``late_reach_speed`` from the touchdown, with the toe servo's stiffness, until the
-  floor takes the load. Robot I's load then arrives within 1-6 ms of the touchdown; Robot II
-  no longer falls after a +2 N s push (5 seeds of 6 did, by a tap, a hover and a toe that
-  slid forward as the load arrived).
+  floor takes the load. Robot I's load then arrives within 1-6 ms of the touchdown; a +2 N s
+  push fells Robot II on 1 seed of 6 instead of 5 (by a tap, a hover and a toe that slid
+  forward as the load arrived).
 - Past the nominal touchdown any force on the swing toe's sensor is a touchdown
   (``tap_touchdown``), even if the toe has bounced off since: a toe that arrives tangentially
   can skim the floor in 1 ms taps below the 30 N threshold while the body falls onto a leg
@@ -163,14 +164,13 @@ class TrackerGains:
 
 # Per-robot defaults. Both servo the landing toe's height in flight, count any contact past
 # the nominal touchdown as touchdown and press an unloaded landing toe onto the floor. Robot II
-# steps back less when too slow than it steps
-# forward when too fast. Robot I's landing leg moves fast at touchdown and its knee barely
-# moves the toe vertically there, so it reaches with the whole leg, servoes the toe height at
-# 120 rad/s, fades the landing accelerations
+# steps back less when too slow than it steps forward when too fast. Robot I's landing leg
+# moves fast at touchdown and its knee barely moves the toe vertically there, so it reaches
+# with the whole leg, servoes the toe height at 120 rad/s, fades the landing accelerations
 # after a late touchdown and extrapolates the reference before an early one; it steps back
-# firmly when too slow and forward gently when too fast (measured over 0.2-0.3 x 0.6-0.8 x
-# 0.02-0.05: the chosen point has the cleanest steady cycle with a speed margin and one failed
-# push in 120).
+# firmly when too slow and forward gently when too fast (from a grid over k_speed 0.2-0.3,
+# k_speed_slow 0.6-0.8 and speed_band 0.02-0.05 m/s: the chosen point has the cleanest steady
+# cycle with a speed margin, and one failed push in 120).
 ROBOT_GAINS = {
     "I": TrackerGains(reach_leg=True, late_fade=0.02, early_extrapolate=True, toe_servo=True,
                       late_reach_speed=0.3, tap_touchdown=True, servo_omega=120.0, press=True,
