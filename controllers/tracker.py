@@ -47,7 +47,9 @@ Method:
 - Swing-toe height servo (``toe_servo``): from ``servo_from`` of the flight on, the outputs'
   references are shifted along the reach direction so that the measured toe height, corrected
   for the outputs' own tracking errors, follows the reference toe height (to first order): a
-  task-space feedback on the one quantity that times the touchdown. The toe then lands within
+  task-space feedback on the one quantity that times the touchdown (in the manner of
+  operational-space control: Khatib, IEEE J. Robotics and Automation 3(1), 1987, here to
+  first order through a fixed reach direction). The toe then lands within
   a few ms of the nominal time at about 0.1 m/s instead of 20 ms late at 0.6 m/s (Robot II).
   ``servo_omega`` gives the toe-height error its own, higher bandwidth (an extra PD term along
   the reach direction in the commanded acceleration): at the outputs' 30 rad/s Robot I's toe
