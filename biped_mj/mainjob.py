@@ -2,7 +2,9 @@
 
 For each robot: the paper gait and the shipped consistent gait through the analytic inverse
 dynamics (``analyze``), a closed-loop run of the consistent gait in MuJoCo, its video and
-figures; then the paper figures and ``REPRODUCTION.md`` with the closed-loop numbers. Outputs
+figures, and runs with torso pushes of ``PUSHES`` N s at stride ``PUSH_STRIDE`` (a
+push-recovery figure); then the paper figures and ``REPRODUCTION.md`` with the closed-loop
+numbers. Outputs
 go to ``out`` (default ``renders/``); per-robot data (reference.npz, rollout.npz, summary.json)
 to ``out/data/robot_<r>/``.
 """
@@ -17,6 +19,9 @@ import numpy as np
 
 from biped_mj.io import atomic_dir, write_json, write_npz
 from biped_mj.params import ROBOTS
+
+PUSHES = (-10.0, -5.0, 5.0, 10.0)  # N s, horizontal, on the torso at a flight apex
+PUSH_STRIDE = 10  # the issue's push test: stride 10, speed back within 20 strides
 
 
 def report_row(summary: dict[str, Any]) -> dict[str, str]:
@@ -63,8 +68,13 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
     from biped_mj.figures import paper_figures
     from biped_mj.metrics import cross_check, rollout_summary
     from biped_mj.report import write_report
-    from biped_mj.rollout import simulate
-    from biped_mj.run_figures import measured_vs_analytic_figure, tracking_figure
+    from biped_mj.rollout import Push, simulate
+    from biped_mj.run_figures import (
+        measured_vs_analytic_figure,
+        push_recovery_figure,
+        stride_speeds,
+        tracking_figure,
+    )
 
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -72,6 +82,7 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
     refs: dict[str, Any] = {}
     sums: dict[str, Any] = {}
     closed: dict[str, Any] = {}
+    pushed: dict[str, dict[float, Any]] = {}
     for robot in ROBOTS:
         ref, summ = analyze(robot, "paper")
         refs[robot], sums[robot] = ref, summ
@@ -87,6 +98,16 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
             if k in csumm
         }
         closed[robot] = report_row(ro.summary)
+        pushed[robot] = {}
+        for p in PUSHES:
+            pr = simulate(robot, "consistent", strides=PUSH_STRIDE + 20,
+                          push=Push(stride=PUSH_STRIDE, impulse_x=p), seed=0, progress=False)
+            pushed[robot][p] = pr
+            v = stride_speeds(pr)
+            closed[robot][f"push {p:+g} N s at stride {PUSH_STRIDE}: speed 20 strides on (m/s)"] = (
+                f"fell ({pr.summary['fall_reason']})" if pr.summary["fell"]
+                else f"{v[-5:].mean():.3f}"
+            )
         data = out_dir / "data" / f"robot_{robot.lower()}"
         with atomic_dir(data) as tmp:
             write_npz(tmp / "reference.npz", **cref)
@@ -104,6 +125,7 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
             f"speed {s.get('speed_mps', float('nan')):.3f} m/s, "
             f"E_abs {s.get('energy_abs_J_per_stride', float('nan')):.0f} J/stride"
         )
+    push_recovery_figure(pushed, out_dir / "push_recovery.png", PUSH_STRIDE)
     paper_figures(refs, sums, out_dir)
     path = write_report("REPRODUCTION.md", closed_loop=closed)
     print(f"wrote {path} and figures in {out_dir} in {time.perf_counter() - t0:.0f} s")

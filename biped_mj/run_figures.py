@@ -89,3 +89,37 @@ def measured_vs_analytic_figure(ro, path: Path, strides: int = 3) -> Path:
     axes[2].legend(fontsize=8)
     axes[2].grid(alpha=0.3)
     return _save(fig, path)
+
+
+def stride_speeds(ro) -> np.ndarray:
+    """Mean forward speed (m/s) of each complete stride of a run, (n_strides,)."""
+    a = ro.arrays
+    return np.array([(a["qpos"][s1, 0] - a["qpos"][s0, 0]) / (a["t"][s1] - a["t"][s0])
+                     for s0, s1 in stride_bounds(a["stride"])])
+
+
+def push_recovery_figure(runs: dict[str, dict[float, object]], path: Path,
+                         push_stride: int) -> Path:
+    """Per-stride speed after torso pushes, one panel per robot: ``runs[robot][impulse]`` is a
+    run with that push (N s) at the apex of stride ``push_stride``'s flight. The issue's band
+    2.0 +/- 0.06 m/s is shaded; a run that fell ends with a cross."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 3.8), sharey=True,
+                             squeeze=False)
+    for ax, (robot, by_push) in zip(axes[0], runs.items(), strict=True):
+        ax.axhspan(1.94, 2.06, color="0.9", zorder=0, label="2.0 +/- 0.06 m/s")
+        ax.axvline(push_stride, color="0.6", lw=0.8, ls=":")
+        cmap = plt.get_cmap("coolwarm")
+        pushes = sorted(by_push)
+        for k, p in enumerate(pushes):
+            ro = by_push[p]
+            v = stride_speeds(ro)
+            c = cmap(k / max(len(pushes) - 1, 1))
+            ax.plot(np.arange(len(v)), v, "-o", ms=2.5, lw=1.2, color=c, label=f"{p:+g} N s")
+            if ro.summary["fell"] and len(v):
+                ax.plot(len(v) - 1, v[-1], "x", ms=9, mew=2, color=c)
+        ax.set_title(f"Robot {robot}: push at stride {push_stride}")
+        ax.set_xlabel("stride")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("stride speed (m/s)")
+    axes[0, -1].legend(fontsize=7, loc="lower right")
+    return _save(fig, path)
