@@ -24,6 +24,11 @@ CONTACT_FORCE_MIN = 1.0  # N: a toe with less normal force than this is not in c
 STANCE_LOAD_MIN = 0.05  # of the body weight: below, a loaded toe is landing or leaving
 
 
+def body_weight() -> float:
+    """N, the weight M g of the nine links (Table 1)."""
+    return sum(PARAMS.body.link(i).m for i in range(1, 10)) * PARAMS.g
+
+
 def stride_bounds(stride: NDArray[np.int_]) -> list[tuple[int, int]]:
     """[start, end) sample ranges of the complete strides in a log's ``stride`` column."""
     edges = np.flatnonzero(np.diff(stride) != 0) + 1
@@ -75,7 +80,7 @@ def single_stance_mask(arrays: dict[str, Array], settle: float = 0.01) -> Array:
     stance = (phase == 0) & (arrays["stride"] >= SETTLE_STRIDES)
     fn = arrays["grf"][np.arange(len(t)), arrays["support"], 2]
     loaded = fn > CONTACT_FORCE_MIN
-    weight = sum(PARAMS.body.link(i).m for i in range(1, 10)) * PARAMS.g
+    weight = body_weight()
     since = np.full_like(t, -np.inf)
     start = None  # time the support toe took the load in the current stance
     for i in range(len(t)):
@@ -134,8 +139,7 @@ def rollout_summary(ro: Any) -> dict[str, Any]:
     steady = steady or bounds  # a short run: report its complete strides, flagged
     if not steady:
         return {"steady_strides": 0, "settled": False}
-    mass = sum(PARAMS.body.link(i).m for i in range(1, 10))
-    weight = mass * PARAMS.g
+    weight = body_weight()
     power = a["actuator_force"] * a["actuator_velocity"]
     per = {"abs": [], "pos": [], "net": []}
     dur, stance, speed, imp_z, imp_x, peaks = [], [], [], [], [], []

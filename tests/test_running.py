@@ -54,10 +54,10 @@ def test_landings_on_time_and_loaded(run20):
     the press are for (measured: Robot I 1 ms early, loaded in 4-5 ms; Robot II 6-7 ms late,
     loaded at once). Without them Robot I landed 25 ms late and then hovered unloaded for
     25 ms; 10 ms is half the issue's 10 % band on the flight."""
-    from biped_mj.metrics import SETTLE_STRIDES
+    from biped_mj.metrics import SETTLE_STRIDES, body_weight
 
     a, ev = run20.arrays, run20.summary["events"]
-    weight = sum(PARAMS.body.link(i).m for i in range(1, 10)) * PARAMS.g
+    weight = body_weight()
     lift = [t for k, t in ev if k == "liftoff"]
     touch = [t for k, t in ev if k == "touchdown"][SETTLE_STRIDES:-1]
     assert len(touch) >= 15
