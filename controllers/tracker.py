@@ -26,7 +26,12 @@ Method:
   has passed, when the swing toe touches the floor and its contact sensor carries
   ``touchdown_force`` (contact sensing, not the clock). Legs are relabelled at
   each touchdown, and the stance reference is entered through a cubic blend from the measured
-  output error (no step in the commanded motion).
+  output error (no step in the commanded motion). With ``blend_slope`` the blend lasts longer
+  the further into the stance reference the touchdown falls (a foot placed back lands past
+  the designed touchdown angle, with the leg less compressed than the reference there):
+  Robot II's 60 ms blend then demanded so fast a compression that its ankle saturated at
+  400 N m and the leg sank, so it could not step back firmly; with 0.5 s per s it recovers
+  from -7 to -9 N s pushes in 20 strides, which it did not.
 - Stride-to-stride stabilisation in the spirit of Raibert's foot placement (Raibert, "Legged
   robots that balance", MIT Press 1986): during each flight the swing leg's touchdown angle is
   shifted in proportion to the forward COM velocity error at lift-off, with one gain when too
@@ -118,7 +123,7 @@ EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
 # TrackerState.si slots
 _PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS = range(7)
 # TrackerState.sf slots
-_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _TOE_H, _TOE_HD, _T_TOUCHDOWN = range(7)
+_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _TOE_H, _TOE_HD, _T_TOUCHDOWN, _BLEND_T = range(8)
 
 
 @dataclass(frozen=True)
@@ -132,6 +137,7 @@ class TrackerGains:
     speed_band: float = 0.0  # m/s, k_speed_slow to k_speed smoothly across +-speed_band (0: a step)
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
+    blend_slope: float = 0.0  # s of blend per s of stance reference skipped at touchdown
     late_reach_speed: float = 0.6  # m/s, the swing toe's descent after the nominal touchdown
     reach_leg: bool = False  # reach with the whole swing leg (toe straight down), not the knee
     early_extrapolate: bool = False  # stance time below 0 for an early touchdown
@@ -166,7 +172,10 @@ class TrackerGains:
 
 # Per-robot defaults. Both servo the landing toe's height in flight, count any contact past
 # the nominal touchdown as touchdown and press an unloaded landing toe onto the floor. Robot II
-# steps back less when too slow than it steps forward when too fast. Robot I's landing leg
+# steps back less when too slow than it steps forward when too fast, and blends into the
+# stance reference for longer after a touchdown past the designed angle (blend_slope 0.5: at
+# 0.25 and 0.4, 3 and 1 failed pushes in 120; at 0.75 and 1.0 a steady run in 12 falls; it
+# does not help Robot I, which then fails 10 pushes in 120). Robot I's landing leg
 # moves fast at touchdown and its knee barely moves the toe vertically there, so it reaches
 # with the whole leg, servoes the toe height at 120 rad/s, fades the landing accelerations
 # after a late touchdown and extrapolates the reference before an early one; it steps back
@@ -178,7 +187,7 @@ ROBOT_GAINS = {
                       late_reach_speed=0.3, tap_touchdown=True, servo_omega=120.0, press=True,
                       k_speed=0.2, k_speed_slow=0.7, speed_band=0.03),
     "II": TrackerGains(toe_servo=True, servo_from=0.2, late_reach_speed=0.3, tap_touchdown=True,
-                       k_speed_slow=0.25, press=True),
+                       k_speed_slow=0.25, press=True, blend_slope=0.5),
 }
 
 
@@ -206,6 +215,7 @@ class TrackerConsts(NamedTuple):
     speed_band: float
     k_flight_height: float
     blend_time: float
+    blend_slope: float
     late_reach_speed: float
     late_fade: float
     touchdown_force: float
@@ -247,7 +257,7 @@ class TrackerState(NamedTuple):
 def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
     st = TrackerState(
-        si=np.zeros(7, dtype=np.int64), sf=np.zeros(7), correction=np.zeros(8),
+        si=np.zeros(7, dtype=np.int64), sf=np.zeros(8), correction=np.zeros(8),
         blend_e0=np.zeros(8), blend_e1=np.zeros(8),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
@@ -434,7 +444,7 @@ def _reference(
             ref_d[j] += dhd * c.press_dir[j]
             ref_dd[j] += extra * c.press_dir[j]
     if st.si[_BLEND_ON] == 1:
-        tb = c.blend_time
+        tb = st.sf[_BLEND_T]
         xb = (t - st.sf[_T_BLEND]) / tb
         if xb >= 1.0:
             st.si[_BLEND_ON] = 0
@@ -514,6 +524,9 @@ def control_k(
             st.blend_e1[i] = y_d[i] - ref_d[i]
         si[_BLEND_ON] = 1
         sf[_T_BLEND] = t
+        sf[_BLEND_T] = c.blend_time
+        if si[_PHASE] == STANCE:  # a touchdown further into the stance reference: longer
+            sf[_BLEND_T] += c.blend_slope * max(sf[_TAU], 0.0)
     _reference(c, st, t, ref, ref_d, ref_dd)
     for i in range(8):
         cmd[i] = ref_dd[i] + c.kd * (ref_d[i] - y_d[i]) + c.kp * (ref[i] - y[i])
@@ -605,6 +618,7 @@ class RunningTracker:
             k_speed_slow=g.k_speed if g.k_speed_slow is None else g.k_speed_slow,
             speed_band=g.speed_band,
             k_flight_height=g.k_flight_height, blend_time=g.blend_time,
+            blend_slope=g.blend_slope,
             late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
             touchdown_force=g.touchdown_force, pinned_force=g.pinned_force,
             early_extrapolate=g.early_extrapolate,
