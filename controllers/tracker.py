@@ -39,12 +39,14 @@ Method:
   +-``speed_band`` (a step at zero error, ``speed_band`` 0, makes the return map kink at the
   operating point: Robot I then cycles through an early landing every 3-4 strides). Robot II
   steps back gently (a big step back skips the start of the next stance and with it part of
-  the push-off). Robot I steps back firmly: made to land where the design puts the foot (by
-  an earlier landing or a toe pinned sooner) it settles at 1.70 m/s, so it runs with the foot
-  about 0.03 rad further back, held by a steady speed error of 0.03 rad / k_speed_slow. It
-  steps forward gently: a foot far forward lands on a nearly straight knee, where the toe
-  servo's reach direction (fixed at the designed landing pose) no longer lowers the toe as it
-  should.
+  the push-off), with more gain for small errors (``k_speed_near`` within about
+  +-``near_band``, a saturating tanh): the tail of its recovery then speeds up (from 1.941 to
+  1.974 m/s 20 strides after -10 N s) while a big error steps back no further. Robot I steps
+  back firmly: made to land where the design puts the foot (by an earlier landing or a toe
+  pinned sooner) it settles at 1.70 m/s, so it runs with the foot about 0.03 rad further
+  back, held by a steady speed error of 0.03 rad / k_speed_slow. It steps forward gently: a
+  foot far forward lands on a nearly straight knee, where the toe servo's reach direction
+  (fixed at the designed landing pose) no longer lowers the toe as it should.
 - The designed landing is tangential (toe at rest on arrival), so millimetres of height error
   move touchdown by tens of ms. At lift-off the ballistic prediction of the COM height at the
   nominal touchdown shifts the swing toe's target height; a touchdown later than nominal
@@ -135,6 +137,8 @@ class TrackerGains:
     k_speed: float = 0.4  # rad of swing-leg touchdown angle per m/s of forward speed error
     k_speed_slow: float | None = None  # k_speed for a negative error (too slow); None: k_speed
     speed_band: float = 0.0  # m/s, k_speed_slow to k_speed smoothly across +-speed_band (0: a step)
+    k_speed_near: float = 0.0  # rad per m/s, more gain for errors within about +-near_band
+    near_band: float = 0.0  # m/s (0: none)
     k_flight_height: float = 1.0  # swing toe lowered per m of predicted COM height excess
     blend_time: float = 0.06  # s, touchdown blend from the measured output error to zero
     blend_slope: float = 0.0  # s of blend per s of stance reference skipped at touchdown
@@ -157,8 +161,9 @@ class TrackerGains:
                 f"servo_from, servo_to = {self.servo_from}, {self.servo_to}: need "
                 "0 <= servo_from < servo_to <= 1 (fractions of the flight)"
             )
-        if self.speed_band < 0.0:
-            raise ValueError(f"speed_band = {self.speed_band}: need speed_band >= 0 (m/s)")
+        for name in ("speed_band", "near_band", "k_speed_near"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"{name} = {getattr(self, name)}: need {name} >= 0")
         if self.servo_omega is not None and self.servo_omega < self.omega:
             raise ValueError(
                 f"servo_omega = {self.servo_omega}: need None or >= omega = {self.omega}"
@@ -175,7 +180,8 @@ class TrackerGains:
 # steps back less when too slow than it steps forward when too fast, and blends into the
 # stance reference for longer after a touchdown past the designed angle (blend_slope 0.5: at
 # 0.25 and 0.4, 3 and 1 failed pushes in 120; at 0.75 and 1.0 a steady run in 12 falls; it
-# does not help Robot I, which then fails 10 pushes in 120). Robot I's landing leg
+# does not help Robot I, which then fails 10 pushes in 120) and has a little more gain near
+# zero error (0.03-0.06 work; at 0.08, -10 N s pushes fall). Robot I's landing leg
 # moves fast at touchdown and its knee barely moves the toe vertically there, so it reaches
 # with the whole leg, servoes the toe height at 120 rad/s, fades the landing accelerations
 # after a late touchdown and extrapolates the reference before an early one; it steps back
@@ -187,7 +193,8 @@ ROBOT_GAINS = {
                       late_reach_speed=0.3, tap_touchdown=True, servo_omega=120.0, press=True,
                       k_speed=0.2, k_speed_slow=0.7, speed_band=0.03),
     "II": TrackerGains(toe_servo=True, servo_from=0.2, late_reach_speed=0.3, tap_touchdown=True,
-                       k_speed_slow=0.25, press=True, blend_slope=0.5),
+                       k_speed_slow=0.25, k_speed_near=0.05, near_band=0.05, press=True,
+                       blend_slope=0.5),
 }
 
 
@@ -213,6 +220,8 @@ class TrackerConsts(NamedTuple):
     k_speed: float
     k_speed_slow: float
     speed_band: float
+    k_speed_near: float
+    near_band: float
     k_flight_height: float
     blend_time: float
     blend_slope: float
@@ -305,14 +314,21 @@ def _smooth(x: float) -> tuple[float, float, float]:
 
 
 @kernel(inline="always")
-def placement_shift(k_fast: float, k_slow: float, band: float, dv: float) -> float:
+def placement_shift(
+    k_fast: float, k_slow: float, band: float, k_near: float, near_band: float, dv: float
+) -> float:
     """Foot-placement shift (rad) for a forward velocity error ``dv`` (m/s): slope ``k_slow``
     well below zero error and ``k_fast`` well above, joined smoothly across +-``band`` (a
-    hyperbola; ``band`` 0: the two lines meeting at zero)."""
+    hyperbola; ``band`` 0: the two lines meeting at zero), plus ``k_near`` more slope near zero
+    error that saturates beyond +-``near_band`` (a tanh of height ``k_near * near_band``)."""
     if band > 0.0:
         k_mid, k_half = 0.5 * (k_fast + k_slow), 0.5 * (k_fast - k_slow)
-        return k_mid * dv + k_half * (math.sqrt(dv**2 + band**2) - band)
-    return (k_fast if dv >= 0.0 else k_slow) * dv
+        shift = k_mid * dv + k_half * (math.sqrt(dv**2 + band**2) - band)
+    else:
+        shift = (k_fast if dv >= 0.0 else k_slow) * dv
+    if near_band > 0.0:
+        shift += k_near * near_band * math.tanh(dv / near_band)
+    return shift
 
 
 @kernel(inline="always")
@@ -343,7 +359,8 @@ def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) 
     for i in range(8):
         st.correction[i] = c.k_flight_height * dy * c.reach_dir[i]
     # -q4: too fast, foot further forward
-    st.correction[HIP_W] -= placement_shift(c.k_speed, c.k_speed_slow, c.speed_band, dv0)
+    st.correction[HIP_W] -= placement_shift(c.k_speed, c.k_speed_slow, c.speed_band,
+                                            c.k_speed_near, c.near_band, dv0)
     _event(st, 1, t)
 
 
@@ -616,7 +633,7 @@ class RunningTracker:
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega,
             k_speed=g.k_speed,
             k_speed_slow=g.k_speed if g.k_speed_slow is None else g.k_speed_slow,
-            speed_band=g.speed_band,
+            speed_band=g.speed_band, k_speed_near=g.k_speed_near, near_band=g.near_band,
             k_flight_height=g.k_flight_height, blend_time=g.blend_time,
             blend_slope=g.blend_slope,
             late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,

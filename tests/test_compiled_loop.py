@@ -153,7 +153,7 @@ def test_compiled_loop_reports_instability(
 @pytest.mark.parametrize(
     ("field", "value"),
     [("servo_from", 0.7), ("servo_to", 1.5), ("omega", 0.0), ("blend_time", -0.1),
-     ("servo_omega", 10.0), ("speed_band", -0.1)],
+     ("servo_omega", 10.0), ("speed_band", -0.1), ("near_band", -0.1)],
 )
 def test_bad_gains_are_a_value_error(field: str, value: float) -> None:
     """Gains the kernel cannot use (an empty servo fade-in, no error dynamics) are refused

@@ -166,7 +166,7 @@ def test_floquet_multipliers_inside_unit_circle(robot):
     multiplier inside the unit circle. The Jacobian is fitted (total least squares) to 34
     perturbed starts (5e-3 in rad, m, rad/s) followed over 6 strides each. With 1 ms event
     timing the leading multiplier depends on the perturbation size and the settling strides
-    (measured over 5e-3 and 1e-2, 8 and 12 strides: Robot I 0.48-0.73, Robot II 0.92-0.98),
+    (measured over 5e-3 and 1e-2, 8 and 12 strides: Robot I 0.48-0.73, Robot II 0.81-0.88),
     below the bound of 1 throughout."""
     from biped_mj.stability import floquet
 
