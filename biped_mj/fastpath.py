@@ -2,7 +2,7 @@
 
 The vectorised model (``model.Biped``), bridge (``bridge.Bridge``), phase variable
 (``reference.hip_angle``), table look-ups (``reference.StrideTable``) and underactuated computed
-torque (``underactuated.computed_torque``) are written for N samples at once. Called on one
+torque (``underactuated.output_computed_torque``) are written for N samples at once. Called on one
 sample per physics step they cost ~500 us, while one ``mj_step`` of these robots costs ~6 us
 (``biped-mj bench``): almost all of it is the overhead of many small numpy calls. ``FastPath``
 and ``FastTable`` do the same maths on one sample (no batch axis) with everything constant
@@ -42,8 +42,9 @@ coordinates: q = T w with T = blockdiag(I_2, A^-1), A = ``Biped.joint_matrix``. 
    generalized forces conjugate to w are [F_x, F_y, toe moment, joint torques], the same
    ``A^-T T_l`` split as ``Biped.joint_torques``), the base force the first two rows.
 
-This is the computation of ``underactuated.computed_torque`` (E^T (M (E z + qdd_act) + h) = 0 in
-paper coordinates) written in coordinates where the passive directions are unit vectors.
+This is the computation of ``underactuated.output_computed_torque`` (E^T (M (E z + qdd_act)
++ h) = 0 in paper coordinates) written in coordinates where the passive directions are unit
+vectors.
 
 Compiled
 --------

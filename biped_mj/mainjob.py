@@ -63,16 +63,15 @@ def report_row(summary: dict[str, Any]) -> dict[str, str]:
 
 
 def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dict[str, Any]:
-    """Run everything; returns the closed-loop summaries by robot."""
+    """Run everything; returns the closed-loop report rows (``report_row``) by robot."""
     from biped_mj.analyze import analyze
     from biped_mj.figures import paper_figures
-    from biped_mj.metrics import cross_check, rollout_summary
+    from biped_mj.metrics import cross_check, rollout_summary, stride_speeds
     from biped_mj.report import write_report
     from biped_mj.rollout import Push, simulate
     from biped_mj.run_figures import (
         measured_vs_analytic_figure,
         push_recovery_figure,
-        stride_speeds,
         tracking_figure,
     )
 
@@ -103,7 +102,7 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
             pr = simulate(robot, "consistent", strides=PUSH_STRIDE + 20,
                           push=Push(stride=PUSH_STRIDE, impulse_x=p), seed=0, progress=False)
             pushed[robot][p] = pr
-            v = stride_speeds(pr)
+            v = stride_speeds(pr.arrays)
             closed[robot][f"push {p:+g} N s at stride {PUSH_STRIDE}: speed 20 strides on (m/s)"] = (
                 f"fell ({pr.summary['fall_reason']})" if pr.summary["fell"]
                 else f"{v[-5:].mean():.3f}"

@@ -35,6 +35,13 @@ def stride_bounds(stride: NDArray[np.int_]) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
+def stride_speeds(arrays: dict[str, Array]) -> Array:
+    """Mean forward speed (m/s) of each complete stride of a log, (n_strides,)."""
+    a = arrays
+    return np.array([(a["qpos"][s1, 0] - a["qpos"][s0, 0]) / (a["t"][s1] - a["t"][s0])
+                     for s0, s1 in stride_bounds(a["stride"])])
+
+
 def energies(power: Array, dt: float) -> dict[str, float]:
     """E_abs, E_pos, E_net (J) of a power log (n, n_act) sampled every ``dt``."""
     return {

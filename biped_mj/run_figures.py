@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from biped_mj.io import atomic_write  # noqa: E402
-from biped_mj.metrics import analytic_on_trajectory, stride_bounds  # noqa: E402
+from biped_mj.metrics import analytic_on_trajectory, stride_bounds, stride_speeds  # noqa: E402
 
 JOINTS = ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r", "shoulder_l", "shoulder_r")
 
@@ -70,7 +70,7 @@ def measured_vs_analytic_figure(ro, path: Path, strides: int = 3) -> Path:
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"Robot {ro.robot}: measured vs analytic")
     axes[1].plot(t, p_meas, "C1", lw=1.5, label="MuJoCo actuator power")
-    axes[1].plot(t, p_an, "k--", lw=1.0, label="analytic link power, stance model")
+    axes[1].plot(t, p_an, "k--", lw=1.0, label="analytic joint power, stance model")
     axes[1].set_ylabel("power (W)")
     axes[1].legend(fontsize=8)
     for ax in axes[:2]:
@@ -91,13 +91,6 @@ def measured_vs_analytic_figure(ro, path: Path, strides: int = 3) -> Path:
     return _save(fig, path)
 
 
-def stride_speeds(ro) -> np.ndarray:
-    """Mean forward speed (m/s) of each complete stride of a run, (n_strides,)."""
-    a = ro.arrays
-    return np.array([(a["qpos"][s1, 0] - a["qpos"][s0, 0]) / (a["t"][s1] - a["t"][s0])
-                     for s0, s1 in stride_bounds(a["stride"])])
-
-
 def push_recovery_figure(runs: dict[str, dict[float, object]], path: Path,
                          push_stride: int) -> Path:
     """Per-stride speed after torso pushes, one panel per robot: ``runs[robot][impulse]`` is a
@@ -112,7 +105,7 @@ def push_recovery_figure(runs: dict[str, dict[float, object]], path: Path,
         pushes = sorted(by_push)
         for k, p in enumerate(pushes):
             ro = by_push[p]
-            v = stride_speeds(ro)
+            v = stride_speeds(ro.arrays)
             c = cmap(k / max(len(pushes) - 1, 1))
             ax.plot(np.arange(len(v)), v, "-o", ms=2.5, lw=1.2, color=c, label=f"{p:+g} N s")
             if ro.summary["fell"] and len(v):

@@ -249,8 +249,8 @@ class TrackerState(NamedTuple):
     """The tracker's mutable state (``_PHASE``.. and ``_T_LIFTOFF``.. name the slots)."""
 
     si: IntArray  # (7,): phase, support, stride, output set, blend pending, blend on, events
-    sf: Array  # (6,): t lift-off, t the blend started (s), tau (s), tau rate, swing toe
-    #              height (m) and its rate (m/s)
+    sf: Array  # (8,): t lift-off, t the blend started (s), tau (s), tau rate, swing toe
+    #              height (m) and its rate (m/s), t touchdown (s), blend duration (s)
     correction: Array  # (8,): flight correction of the outputs
     blend_e0: Array  # (8,): output error at the blend start
     blend_e1: Array  # (8,): output rate error at the blend start
@@ -274,7 +274,7 @@ def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     )
     st.si[_SUPPORT] = support
     st.si[_KEY] = STANCE
-    st.sf[_T_LIFTOFF] = st.sf[_T_BLEND] = t
+    st.sf[_T_LIFTOFF] = st.sf[_T_BLEND] = st.sf[_T_TOUCHDOWN] = t
     st.sf[_TAU_RATE] = 1.0
     st.si[_N_EVENTS] = 1
     st.ev_t[0] = t
@@ -376,6 +376,28 @@ def _touchdown(st: TrackerState, t: float) -> None:
 
 
 @kernel(inline="always")
+def _height_servo(
+    c: TrackerConsts, st: TrackerState, ref: Array, ref_d: Array, ref_dd: Array, dh: float,
+    dhd: float, jac: Array, direction: Array, weight: float,
+) -> None:
+    """Shift the output reference (8,) and its rates along ``direction`` (output change that
+    lowers a toe by 1 m) so that the toe's height follows its target: ``dh``, ``dhd`` the
+    measured height and rate above the target's (m, m/s), ``jac`` (8,) the toe's height per
+    unit output change, which accounts for the outputs' own tracking errors (first order);
+    ``weight`` in [0, 1] fades the servo in. The toe-height error gets its own, stiffer PD
+    (``kp_toe``, ``kd_toe``) on top of the outputs'. Needs y, y_d in ``st.work[0:2]``."""
+    extra = weight * (c.kp_toe * dh + c.kd_toe * dhd)
+    w = st.work
+    for j in range(8):
+        dh += jac[j] * (ref[j] - w[0, j])
+        dhd += jac[j] * (ref_d[j] - w[1, j])
+    for j in range(8):
+        ref[j] += weight * dh * direction[j]
+        ref_d[j] += weight * dhd * direction[j]
+        ref_dd[j] += extra * direction[j]
+
+
+@kernel(inline="always")
 def _reference(
     c: TrackerConsts, st: TrackerState, t: float, ref: Array, ref_d: Array, ref_dd: Array
 ) -> None:
@@ -433,33 +455,16 @@ def _reference(
             else:
                 h_r = c.h_ref[i] + f * (c.h_ref[i + 1] - c.h_ref[i])
                 hd_r = (c.hd_ref[i] + f * (c.hd_ref[i + 1] - c.hd_ref[i])) * rate
-            dh, dhd = st.sf[_TOE_H] - h_r, st.sf[_TOE_HD] - hd_r
-            # the toe's own, stiffer error dynamics on top of the outputs' (servo_omega)
-            extra = servo * (c.kp_toe * dh + c.kd_toe * dhd)
-            w = st.work
-            for j in range(8):
-                dh += c.toe_jac[j] * (ref[j] - w[0, j])
-                dhd += c.toe_jac[j] * (ref_d[j] - w[1, j])
-            for j in range(8):
-                ref[j] += servo * dh * c.reach_dir[j]
-                ref_d[j] += servo * dhd * c.reach_dir[j]
-                ref_dd[j] += extra * c.reach_dir[j]
-    if (c.press and not flight and st.si[_KEY] == JOINTS and tau < 0.5 * c.stance
+            _height_servo(c, st, ref, ref_d, ref_dd, st.sf[_TOE_H] - h_r,
+                          st.sf[_TOE_HD] - hd_r, c.toe_jac, c.reach_dir, servo)
+    if (c.press and st.si[_KEY] == JOINTS and tau < 0.5 * c.stance
             and st.si[_STRIDE] > 0):
         # a landing toe that carries no load yet: on down at the reach speed from the
         # touchdown on, with the toe servo's stiffness, until the floor takes the load
         v = c.late_reach_speed
         h_r = c.toe_radius - v * (t - st.sf[_T_TOUCHDOWN])
-        dh, dhd = st.q[1] - h_r, st.qd_free[1] + v
-        extra = c.kp_toe * dh + c.kd_toe * dhd
-        w = st.work
-        for j in range(8):
-            dh += c.press_jac[j] * (ref[j] - w[0, j])
-            dhd += c.press_jac[j] * (ref_d[j] - w[1, j])
-        for j in range(8):
-            ref[j] += dh * c.press_dir[j]
-            ref_d[j] += dhd * c.press_dir[j]
-            ref_dd[j] += extra * c.press_dir[j]
+        _height_servo(c, st, ref, ref_d, ref_dd, st.q[1] - h_r, st.qd_free[1] + v,
+                      c.press_jac, c.press_dir, 1.0)
     if st.si[_BLEND_ON] == 1:
         tb = st.sf[_BLEND_T]
         xb = (t - st.sf[_T_BLEND]) / tb
@@ -587,7 +592,6 @@ class RunningTracker:
         self.model = model
         self.table = table
         self.fast = FastPath(model)
-        self.fast_table = FastTable(table)
         self.gains = gains or ROBOT_GAINS[model.robot]
         g = self.gains
         w_toe = g.omega if g.servo_omega is None else g.servo_omega
@@ -605,8 +609,8 @@ class RunningTracker:
         bases = [self.fast.output_basis(h) for h in hs]
         k_lo = int(round(table.stance / table.dtau))
         c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
-        self.reach_dir, self.toe_jac = self._reach_direction()
-        self.press_dir, self.press_jac = self._press_direction()
+        reach_dir, toe_jac = self._reach_direction()
+        press_dir, press_jac = self._press_direction()
         h_ref, hd_ref = np.zeros(len(table.q)), np.zeros(len(table.q))
         r_toe = PARAMS.contact.toe_radius  # the paper's toe point is the sphere's centre
         for i in range(len(table.q)):  # swing toe above the floor (the support toe's level)
@@ -614,7 +618,7 @@ class RunningTracker:
             h_ref[i], hd_ref[i] = r_toe + table.q[i, 1] + dy, table.qd[i, 1] + dvy
         self.consts = TrackerConsts(
             dyn=self.fast.data,
-            tab=self.fast_table.data,
+            tab=FastTable(table).data,
             outputs=np.ascontiguousarray(np.stack(hs)),
             basis_p=np.ascontiguousarray(np.stack([b[0] for b in bases])),
             basis_n=np.ascontiguousarray(np.stack([b[1] for b in bases])),
@@ -624,8 +628,8 @@ class RunningTracker:
             y_ref=np.ascontiguousarray(np.stack([
                 np.stack([x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd)]) for h in hs
             ])),
-            reach_dir=self.reach_dir,
-            press_dir=self.press_dir, press_jac=self.press_jac, press=g.press,
+            reach_dir=reach_dir,
+            press_dir=press_dir, press_jac=press_jac, press=g.press,
             limits=np.asarray(limits, dtype=float).copy(),
             v_ref_liftoff=np.ascontiguousarray(cv[0]),
             h_ref_liftoff=float(c[0, 1] - table.q[k_lo, 1]),
@@ -639,12 +643,11 @@ class RunningTracker:
             late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
             touchdown_force=g.touchdown_force, pinned_force=g.pinned_force,
             early_extrapolate=g.early_extrapolate,
-            h_ref=h_ref, hd_ref=hd_ref, toe_jac=self.toe_jac,
+            h_ref=h_ref, hd_ref=hd_ref, toe_jac=toe_jac,
             toe_servo=g.toe_servo, tap_touchdown=g.tap_touchdown, toe_radius=r_toe,
             servo_from=g.servo_from, servo_to=g.servo_to,
             kp_toe=w_toe**2 - g.omega**2, kd_toe=2.0 * g.zeta * (w_toe - g.omega),
         )
-        self.limits = self.consts.limits
         self.reset()
 
     def _reach_direction(self) -> tuple[Array, Array]:
@@ -657,15 +660,21 @@ class RunningTracker:
         q = self.table.q[-1:]
         m9 = np.vstack([self.model.joint_matrix[:1], self.outputs[FLIGHT]])  # q[2:] -> [toe, y]
         jac = self.model.point_jacobian("toe_w", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
-        cols = [HIP_W, KNEE_W, ANKLE_W]
-        toe_jac = np.zeros(8)
-        toe_jac[cols] = jac[1, cols]
+        return self._lowering(jac, [HIP_W, KNEE_W, ANKLE_W], KNEE_W)
+
+    def _lowering(self, jac: Array, cols: list[int], knee: int) -> tuple[Array, Array]:
+        """From a toe's (x, y) Jacobian (2, 8) in some output set: the output change (8,)
+        that lowers the toe by 1 m through the knee row ``knee`` alone, or with ``reach_leg``
+        the least-norm change of the rows ``cols`` that keeps the toe where it is
+        horizontally; and the toe's height per unit change of the rows ``cols`` (8,)."""
+        height = np.zeros(8)
+        height[cols] = jac[1, cols]
         out = np.zeros(8)
         if not self.gains.reach_leg:
-            out[KNEE_W] = -1.0 / toe_jac[KNEE_W]
+            out[knee] = -1.0 / height[knee]
         else:
             out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
-        return out, toe_jac
+        return out, height
 
     def _press_direction(self) -> tuple[Array, Array]:
         """Relative-joint change (8,) that lowers the support toe by 1 m below the hip at the
@@ -676,15 +685,7 @@ class RunningTracker:
         q = self.table.q[:1]
         m9 = np.vstack([self.outputs[STANCE][HIP_S], self.outputs[JOINTS]])  # torso, joints
         jac = -self.model.point_jacobian("hip", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
-        cols = [0, 1, HIP_S]  # ankle_s, knee_s, hip_s
-        press_jac = np.zeros(8)
-        press_jac[cols] = jac[1, cols]
-        out = np.zeros(8)
-        if not self.gains.reach_leg:  # the knee alone, as the swing leg reaches
-            out[1] = -1.0 / press_jac[1]
-        else:
-            out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
-        return out, press_jac
+        return self._lowering(jac, [0, 1, HIP_S], 1)  # ankle_s, knee_s, hip_s
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
         """Start in stance on leg ``support`` (0 left, 1 right) at time ``t``."""

@@ -34,7 +34,15 @@ TOL = 1e-9
 @pytest.mark.parametrize("robot", ["I", "II"])
 def test_compiled_loop_equals_python_loop(robot: str) -> None:
     push = Push(stride=1, impulse_x=2.0)  # the push path too
-    a = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=True)
+    holder: list[RunningTracker] = []
+
+    def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
+        holder.append(RunningTracker(model, table, limits))
+        return holder[-1]
+
+    a = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=True,
+                 controller_factory=factory)
+    assert has_compiled_loop(holder[0])  # else both runs would take the Python loop
     b = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=False)
     assert a.summary["sim_steps"] == b.summary["sim_steps"] > 1000
     assert a.summary["events"] == b.summary["events"]

@@ -7,9 +7,10 @@ breakpoints), so nothing of the optimiser's residual bookkeeping is reused.
 
 Tolerances are the issue's acceptance bounds: toe moment <= 1 N m, flight force <= 1 N and
 moment <= 1 N m (the optimiser's own targets are half of these; what remains is the cubic
-re-interpolation of 1 ms breakpoints), F_n >= 0, |F_t| <= 0.8 F_n wherever F_n is above 1 % of
-body weight (at touchdown and lift-off both forces go to zero together and their ratio is
-0/0), periodicity with the legs swapped to 1e-3.
+re-interpolation of 1 ms breakpoints), F_n >= -1e-4 body weight (the same re-interpolation
+where F_n -> 0 at the stride's ends: measured -3.7e-5), |F_t| <= 0.8 F_n wherever F_n is above
+1 % of body weight (at touchdown and lift-off both forces go to zero together and their ratio
+is 0/0), periodicity with the legs swapped to 1e-3.
 """
 
 from __future__ import annotations
@@ -68,10 +69,10 @@ def test_ballistic_flight(dense):
 
 
 def test_ground_force_in_cone(dense):
-    _, _, s, gf, _, _ = dense
+    robot, _, s, gf, _, _ = dense
     st = s.phase == 0
     fn, ft = gf[st, 1], gf[st, 0]
-    weight = Biped("I").total_mass * PARAMS.g
+    weight = Biped(robot).total_mass * PARAMS.g
     assert fn.min() >= -1e-4 * weight  # re-interpolation noise where F_n -> 0 at the ends
     loaded = fn > 0.01 * weight
     assert np.all(np.abs(ft[loaded]) <= 0.8 * fn[loaded])

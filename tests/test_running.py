@@ -6,9 +6,10 @@ Fast settings (20 strides; the 10 N s pushes run 30); the main job runs longer. 
 - stance and flight within 10 % of 0.267 s and 0.2 s;
 - the section state (mid-stance, ``biped_mj.stability``) converging: its stride-to-stride change
   over the last strides below 1e-3 (rad, rad/s), a hundredth of the first strides' change;
-- the analytic plant tracks to 5e-3 rad (measured 2.5-2.8 mrad): the stance feedforward
-  neglects the phase variable's second derivative (tau_dd times the reference slope), a
-  steady error of order tau_dd |dy/dtau| / omega^2, and the table is interpolated linearly.
+- the analytic plant tracks to 5e-3 rad (measured 2.5-2.8 mrad): the error is the test
+  plant's own, first order in its semi-implicit Euler step with the torque held over each
+  step (halving the 0.25 ms step halves it, to 1.2-1.4 mrad); the stance feedforward's
+  neglected tau_dd term accounts for 0.2-0.4 mrad.
 """
 
 from __future__ import annotations

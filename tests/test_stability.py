@@ -18,9 +18,10 @@ def test_fit_recovers_a_linear_map_exactly():
 
 def test_fit_is_not_shrunk_by_noise_in_both_sides():
     """Transitions along a decaying sequence with the same noise on every state (the event
-    timing's jumps): the fitted leading multiplier stays within 0.05 of the true 0.9, where
-    ordinary least squares on the same data shrinks it by more than that. The bound is set by
-    the noise (10 % of the deviations) and the 400 transitions."""
+    timing's jumps): the fitted leading multiplier stays within 0.05 of the true 0.9, and
+    ordinary least squares on the same data comes out below it (measured over seeds 1-7: total
+    least squares 0.895-0.903, ordinary 0.883-0.890). The bound is set by the noise (10 % of
+    the deviations) and the 400 transitions."""
     rng = np.random.default_rng(1)
     a = np.diag([0.9, 0.5, 0.3, -0.2])
     before, after = [], []

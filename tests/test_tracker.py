@@ -11,8 +11,9 @@ from controllers.tracker import placement_shift
 @pytest.mark.parametrize("band", [0.0, 0.03])
 def test_placement_shift_slopes(band: float) -> None:
     """Zero shift at zero error; slope k_slow far below zero, k_fast far above (central
-    differences, h = 1e-6 m/s: the hyperbola's slope is within (band / dv)^2 / 2 of its
-    asymptote, 5e-4 at dv = 1 m/s for band 0.03, so the bound is 1e-3 rad per m/s)."""
+    differences, h = 1e-6 m/s: the hyperbola's slope is within |k_fast - k_slow| / 2 x
+    (band / dv)^2 / 2 of its asymptote, 1.1e-4 at dv = 1 m/s for band 0.03, so the bound is
+    1e-3 rad per m/s)."""
     k_fast, k_slow, h = 0.2, 0.7, 1e-6
     assert placement_shift(k_fast, k_slow, band, 0.0, 0.0, 0.0) == 0.0
     for dv, k in ((-1.0, k_slow), (1.0, k_fast)):
