@@ -2,17 +2,20 @@
 
 numba caches a compiled function next to its source (``__pycache__/*.nbi``, ``*.nbc``; or
 under ``NUMBA_CACHE_DIR``) and re-compiles it only when that one source file changes. The
-closed loop's kernels are inlined across files (``rollout`` -> ``controllers.tracker`` ->
-``fastpath``) and bake in constants of other modules (``model.N_COORD``,
-``metrics.CONTACT_FORCE_MIN``), so an edit elsewhere would leave a cached copy stale.
-``refresh_cache`` therefore keys the cache on every source file of the project's two packages:
-when their fingerprint differs from the one recorded with the cache, every cached kernel of the
-kernel files is dropped (numba then compiles them afresh, some seconds, and caches them again).
-It runs once, on import, before any kernel is compiled or loaded.
+closed loop's kernels are inlined across files (``sim.loop`` -> ``controllers.kernels`` ->
+``controllers.fastpath``) and bake in constants of the modules they import
+(``robot.model.N_COORD``, ``sim.rules.CONTACT_FORCE_MIN``), so an edit of one of those would
+leave a cached copy stale. ``refresh_cache`` therefore keys the cache of every kernel module on
+the kernel modules' own sources and the project modules they import, transitively (found by
+reading their import statements): when that fingerprint differs from the one recorded with the
+cache, the kernel modules' cached kernels are dropped (numba then compiles them afresh, some
+seconds, and caches them again). An edit of any other module (a report, a figure, the CLI)
+leaves the cache alone. It runs once, on import, before any kernel is compiled or loaded.
 """
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
 import os
@@ -21,20 +24,58 @@ from pathlib import Path
 from numba import njit
 
 _ROOT = Path(__file__).resolve().parent.parent
-KERNEL_SOURCES = (
-    _ROOT / "biped_mj" / "fastpath.py",
-    _ROOT / "controllers" / "tracker.py",
-    _ROOT / "biped_mj" / "rollout.py",
+PACKAGES = ("biped_mj", "controllers")  # the project's top-level packages
+KERNEL_MODULES = (  # every module that defines a cached kernel
+    "biped_mj.sim.rules", "biped_mj.sim.loop", "controllers.kernels", "controllers.fastpath",
 )
-_PACKAGES = (_ROOT / "biped_mj", _ROOT / "controllers")
 _STAMP = "biped_mj_kernels.sha256"
 
 
+def module_file(name: str) -> Path | None:
+    """The source file of project module ``name`` (None for a package-less name)."""
+    base = _ROOT.joinpath(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def project_imports(path: Path) -> set[str]:
+    """The project modules that ``path`` imports (absolute imports of ``PACKAGES``)."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        names: list[str] = []
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        out |= {n for n in names if n.split(".")[0] in PACKAGES and module_file(n)}
+    return out
+
+
+def kernel_dependencies() -> list[Path]:
+    """The kernel modules' source files and every project module they import, transitively
+    (with each package's ``__init__``), sorted."""
+    seen: set[str] = set()
+    todo = list(KERNEL_MODULES)
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        parts = name.split(".")
+        todo += [".".join(parts[:i]) for i in range(1, len(parts))]  # the parent packages
+        path = module_file(name)
+        if path is not None:
+            todo += sorted(project_imports(path) - seen)
+    return sorted({p for n in seen if (p := module_file(n)) is not None})
+
+
 def fingerprint() -> str:
-    """SHA-256 of every source file of the two packages, in name order."""
+    """SHA-256 of the sources ``kernel_dependencies`` lists, in order."""
     h = hashlib.sha256()
-    for path in sorted(p for pkg in _PACKAGES for p in pkg.glob("*.py")):
-        h.update(path.name.encode())
+    for path in kernel_dependencies():
+        h.update(str(path.relative_to(_ROOT)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()
 
@@ -50,12 +91,15 @@ def _cache_dirs(path: Path) -> list[Path]:
 
 
 def refresh_cache() -> bool:
-    """Drop the cached kernels of ``KERNEL_SOURCES`` unless they were compiled from the current
+    """Drop the cached kernels of ``KERNEL_MODULES`` unless they were compiled from the current
     sources; True if anything was dropped. An unwritable cache is left to numba (which then
     compiles in memory)."""
     digest = fingerprint()
     dropped = False
-    for path in KERNEL_SOURCES:
+    for name in KERNEL_MODULES:
+        path = module_file(name)
+        if path is None:
+            continue
         stamp = path.parent / "__pycache__" / f"{path.stem}.{_STAMP}"
         try:
             if stamp.is_file() and stamp.read_text() == digest:
@@ -72,6 +116,24 @@ def refresh_cache() -> bool:
     return dropped
 
 
+def cache_is_fresh() -> bool:
+    """Whether every kernel module has a cache stamped with the current fingerprint and
+    cached kernels beside it (so a run will load, not compile)."""
+    digest = fingerprint()
+    for name in KERNEL_MODULES:
+        path = module_file(name)
+        if path is None:
+            continue
+        cache = path.parent / "__pycache__"
+        stamp = cache / f"{path.stem}.{_STAMP}"
+        if not (stamp.is_file() and stamp.read_text() == digest
+                and any(cache.glob(f"{path.stem}.*.nbc"))):
+            return False
+    return True
+
+
 refresh_cache()
 
 kernel = functools.partial(njit, cache=True)
+
+__all__ = ["cache_is_fresh", "fingerprint", "kernel", "kernel_dependencies", "refresh_cache"]

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from biped_mj.mjcf import robot_xml
-from biped_mj.model import N_COORD, Biped, col
 from biped_mj.params import PARAMS, ROBOTS
-from biped_mj.pinned import pinned_model
+from biped_mj.robot.mjcf import robot_xml
+from biped_mj.robot.model import N_COORD, Biped, col
+from biped_mj.robot.pinned import pinned_model
 
 Array = NDArray[np.float64]
 

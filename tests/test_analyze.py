@@ -9,16 +9,16 @@ import numpy as np
 import paper_reference as pr
 import pytest
 
-from biped_mj.analyze import (
+from biped_mj.analysis.inverse_dynamics import (
     REFERENCE_FIELDS,
     analyze,
-    analyze_cli,
     inverse_dynamics,
     sample_times,
 )
-from biped_mj.gait import load_trajectory
-from biped_mj.model import JOINT_NAMES, Biped
+from biped_mj.app.commands import analyze_cmd
+from biped_mj.gait.trajectory import load_trajectory
 from biped_mj.params import PARAMS, ROBOTS
+from biped_mj.robot.model import JOINT_NAMES, Biped
 
 
 @pytest.fixture(scope="module", params=ROBOTS, ids=lambda r: f"robot{r}")
@@ -158,7 +158,7 @@ def test_flight_residual_moment_is_the_residual_wrench_about_the_com(result) -> 
 
 # --------------------------------------------------------------- exported data, CLI
 def test_reference_fields_and_conventions(tmp_path: Path) -> None:
-    out = analyze_cli("II", "paper", tmp_path / "out", figures=False)
+    out = analyze_cmd("II", "paper", tmp_path / "out", figures=False)
     data = np.load(out / "reference.npz")
     assert sorted(data.files) == sorted(REFERENCE_FIELDS)
     n = len(data["t"])
@@ -190,7 +190,7 @@ def test_failed_analysis_leaves_nothing(tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text("{}")
     with pytest.raises(ValueError):
-        analyze_cli("I", str(bad), tmp_path / "out", figures=False)
+        analyze_cmd("I", str(bad), tmp_path / "out", figures=False)
     assert not (tmp_path / "out").exists()
     assert list(tmp_path.iterdir()) == [bad]
 
@@ -216,7 +216,7 @@ def test_impulse_bound_holds_whatever_the_knees(result) -> None:
 
 # ----------------------------------------------------------------- figures and report
 def test_paper_figures_are_written(tmp_path: Path) -> None:
-    from biped_mj.figures import FIGURE_NAMES, paper_figures
+    from biped_mj.analysis.paper_figures import FIGURE_NAMES, paper_figures
 
     res = {r: analyze(r, "paper", n_per_stride=200) for r in ROBOTS}
     paths = paper_figures({r: v[0] for r, v in res.items()}, {r: v[1] for r, v in res.items()},
@@ -229,7 +229,7 @@ def test_paper_figures_are_written(tmp_path: Path) -> None:
 def test_report_has_every_claim_and_takes_later_sections(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from biped_mj import report
+    from biped_mj.analysis import report
 
     monkeypatch.setattr(report, "gait_path", lambda name, robot: tmp_path / f"none_{robot}")
     path = report.write_report(

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from conftest import derivative, random_states, rel_err
 
-from biped_mj.bridge import MJ_JOINT_NAMES, Bridge, joint_permutation
-from biped_mj.info import LINK_BODIES
-from biped_mj.model import N_COORD, Biped, col
+from biped_mj.robot.bridge import MJ_JOINT_NAMES, Bridge, joint_permutation
+from biped_mj.robot.info import LINK_BODIES
+from biped_mj.robot.model import N_COORD, Biped, col
 
 N = 200
 TOL = 1e-13
@@ -73,7 +73,7 @@ def test_root_is_the_hip_and_joints_are_relative_angles(bridge: Bridge, support:
 
 
 def _relabel(b: Biped, q: np.ndarray) -> np.ndarray:
-    """The same pose with the legs' paper labels swapped (DESIGN.md section 2): the other toe
+    """The same pose with the legs' paper labels swapped (docs/design.md, section 2): the other toe
     becomes the base; Robot I 1<->6, 2<->5, 3<->4, 8<->9; Robot II 1<->6, 2<->4, 3<->5, 8<->9."""
     swap = {"I": (6, 5, 4, 3, 2, 1, 7, 9, 8), "II": (6, 4, 5, 2, 3, 1, 7, 9, 8)}[b.robot]
     out = np.empty_like(q)

@@ -21,10 +21,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_mj import rollout
-from biped_mj.cli import main
-from biped_mj.gait import GAIT_DIR
-from biped_mj.rollout import SimulationError, simulate
+from biped_mj.app import commands
+from biped_mj.app.cli import main
+from biped_mj.gait.spec import GAIT_DIR
+from biped_mj.sim import rollout
+from biped_mj.sim.rollout import simulate
+from biped_mj.sim.rules import SimulationError, load_model
 
 IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 
@@ -59,7 +61,7 @@ def assert_nothing_written(tmp_path: Path, keep: set[str]) -> None:
 # ------------------------------------------------------------------ help and a plain command
 def _biped_mj() -> list[str]:
     script = Path(sys.executable).with_name("biped-mj")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "biped_mj.cli"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "biped_mj.app.cli"]
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["models"]], ids=["help", "models"])
@@ -262,7 +264,7 @@ def test_absurd_torque_is_clipped_not_unstable(value: float) -> None:
     clipped as a real drive would saturate: the run goes on, every actuator at its limit."""
     ro = simulate("I", gait="paper", strides=1, controller_factory=_factory(value),
                   progress=False, max_time=T_BAD + 0.01)
-    m, _ = rollout.load_model("I")
+    m, _ = load_model("I")
     late = ro.arrays["t"] >= T_BAD
     assert late.any()
     limit = m.actuator_ctrlrange[:, 1 if value > 0 else 0]
@@ -279,6 +281,6 @@ def test_instability_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPa
 
     monkeypatch.setattr(rollout, "simulate", unstable)
     with pytest.raises(SimulationError):
-        rollout.run_cli("I", "paper", 1, str(tmp_path / "out"), None, 0,
+        commands.run_cmd("I", "paper", 1, str(tmp_path / "out"), None, 0,
                         str(tmp_path / "run.mp4"))
     assert_nothing_written(tmp_path, set())

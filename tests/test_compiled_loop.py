@@ -18,15 +18,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_mj.rollout import (
-    ClosedLoop,
-    Push,
-    SimulationError,
-    floor_touch,
-    has_compiled_loop,
-    simulate,
-)
-from controllers.tracker import RunningTracker, TrackerGains, new_state
+from biped_mj.sim.loop import has_compiled_loop
+from biped_mj.sim.rollout import ClosedLoop, simulate
+from biped_mj.sim.rules import Push, SimulationError, floor_touch
+from controllers.gains import TrackerGains
+from controllers.kernels import new_state
+from controllers.tracker import RunningTracker
 
 TOL = 1e-9
 
@@ -130,7 +127,7 @@ def test_floor_rule_equals_mujoco_contacts(controller: str) -> None:
         assert (hit >= 0) == ref_other
         seen["toe"].add(tuple(touch))
         seen["other"] += ref_other
-        toe_force = d.sensordata[loop.fn_adr].copy()  # last step's, as the loops hand it over
+        toe_force = d.sensordata[loop.grf_adr + 2].copy()  # last step's, as the loops hand it over
         d.ctrl[:] = loop.ctl.control(d.time, d.qpos, d.qvel, toe_force)
         mujoco.mj_step2(m, d)
     if controller == "tracker":  # single stance on each toe and flight all occurred

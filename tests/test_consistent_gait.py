@@ -1,7 +1,7 @@
 """The shipped consistent gaits are physically possible, checked independently of the optimiser.
 
 The check reads the gait file through the common spline + inverse-kinematics pipeline
-(``biped_mj.gait``) and evaluates the dynamics with the independent sympy Lagrangian of
+(``biped_mj.gait.spec``) and evaluates the dynamics with the independent sympy Lagrangian of
 ``tests/paper_reference.py``, on a dense grid (0.25 ms, four times finer than the file's
 breakpoints), so nothing of the optimiser's residual bookkeeping is reused.
 
@@ -19,10 +19,10 @@ import numpy as np
 import paper_reference as ref
 import pytest
 
-from biped_mj.gait import load_trajectory
-from biped_mj.model import Biped, col
-from biped_mj.optimize import GaitProblem, optimize_gait, starting_knots
+from biped_mj.gait.optimize import GaitProblem, optimize_gait, starting_knots
+from biped_mj.gait.trajectory import load_trajectory
 from biped_mj.params import PARAMS
+from biped_mj.robot.model import Biped, col
 
 ROBOTS = ("I", "II")
 

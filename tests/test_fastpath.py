@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 from conftest import random_states, rel_err
 
-from biped_mj.bench import bench_gait, closed_loop_timing
-from biped_mj.bridge import Bridge
-from biped_mj.fastpath import FastPath, FastTable
-from biped_mj.model import N_COORD, Biped
-from biped_mj.reference import hip_angle
-from biped_mj.rollout import stride_table
-from biped_mj.underactuated import output_computed_torque
+from biped_mj.app.bench import bench_gait, closed_loop_timing
+from biped_mj.gait.table import StrideTable, hip_angle
+from biped_mj.gait.trajectory import load_trajectory
+from biped_mj.robot.bridge import Bridge
+from biped_mj.robot.model import N_COORD, Biped
+from biped_mj.robot.underactuated import output_computed_torque
+from controllers.fastpath import FastPath, FastTable
 
 N = 60
 TOL = 1e-10
@@ -140,7 +140,7 @@ def test_dependent_outputs_are_a_value_error(fast: FastPath) -> None:
 
 
 def test_phase_lookups_equal_stride_table(robot: str) -> None:
-    table = stride_table(robot, "paper")
+    table = StrideTable.from_trajectory(load_trajectory("paper", robot), Biped(robot))
     fast = FastTable(table)
     rng = np.random.default_rng(68)
     for tau in np.concatenate([rng.uniform(-0.05, table.stride + 0.05, 50), [0.0, table.stride]]):

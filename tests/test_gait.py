@@ -10,17 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_mj import gait as gait_mod
-from biped_mj.gait import (
-    CHANNELS,
-    GaitTrajectory,
-    design_paper_gait,
-    load_gait,
-    save_gait,
-    spec_from_json,
-)
-from biped_mj.model import Biped, col
+from biped_mj.gait import spec as gait_mod
+from biped_mj.gait.paper_design import design_paper_gait
+from biped_mj.gait.spec import CHANNELS, save_gait, spec_from_json
+from biped_mj.gait.trajectory import GaitTrajectory, load_gait
 from biped_mj.params import PARAMS, ROBOTS
+from biped_mj.robot.model import Biped, col
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +73,7 @@ def test_splines_pass_through_breakpoints(traj: GaitTrajectory) -> None:
     for c in CHANNELS:
         ch = traj.spec.channels[c]
         v, _, _ = traj.channel(c, ch["t_s"])
-        for j, key in enumerate(gait_mod._value_keys(c)):
+        for j, key in enumerate(gait_mod.value_keys(c)):
             np.testing.assert_allclose(v[:, j], ch[key], atol=1e-12)
 
 

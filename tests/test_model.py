@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from conftest import derivative, random_states, rel_err
 
-from biped_mj.model import N_COORD, POINT_NAMES, Biped, col
+from biped_mj.robot.model import N_COORD, POINT_NAMES, Biped, col
 
 N = 200  # random states per check
 EXACT = 1e-12  # two closed-form routes, round-off only

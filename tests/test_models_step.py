@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_mj.mjcf import mjcf_path
 from biped_mj.params import ROBOTS
-from biped_mj.pinned import pinned_model
+from biped_mj.robot.mjcf import mjcf_path
+from biped_mj.robot.pinned import pinned_model
 
 DURATION = 1.0  # s
 HOLD = 0.01  # s, control redrawn this often

@@ -18,20 +18,20 @@ import numpy as np
 import pytest
 from conftest import free_model, pinned, random_states, rel_err
 
-from biped_mj.bench import bench_inverse_dynamics_case, format_rows
-from biped_mj.bridge import MJ_JOINT_NAMES, Bridge
-from biped_mj.info import LINK_BODIES, link_body_ids
-from biped_mj.mjcf import mjcf_path, robot_xml
-from biped_mj.model import JOINT_NAMES, Biped
+from biped_mj.app.bench import bench_inverse_dynamics_case, format_rows
 from biped_mj.params import PARAMS
-from biped_mj.pinned import (
+from biped_mj.robot.bridge import MJ_JOINT_NAMES, Bridge
+from biped_mj.robot.info import LINK_BODIES, link_body_ids
+from biped_mj.robot.mjcf import mjcf_path, robot_xml
+from biped_mj.robot.model import JOINT_NAMES, Biped
+from biped_mj.robot.pinned import (
     PINNED_BODIES,
     PINNED_JOINTS,
     PinnedMap,
     ground_force,
     pinned_matrix,
 )
-from biped_mj.pinned import (
+from biped_mj.robot.pinned import (
     link_body_ids as pinned_body_ids,
 )
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from biped_mj.render import (
+from biped_mj.analysis.render import (
     ARROW_TOWARDS_CAMERA,
     NEWTONS_PER_METRE,
     check_video_path,
@@ -26,7 +26,8 @@ from biped_mj.render import (
     render_rollout,
     write_video,
 )
-from biped_mj.rollout import Rollout, load_model
+from biped_mj.sim.rollout import Rollout
+from biped_mj.sim.rules import load_model
 
 Array = NDArray[np.float64]
 

@@ -4,7 +4,7 @@ and the tracker on the analytic model itself.
 Fast settings (20 strides; the 10 N s pushes run 30); the main job runs longer. Tolerances:
 - speed 2.0 +/- 0.06 m/s over the steady strides (the issue's acceptance band);
 - stance and flight within 10 % of 0.267 s and 0.2 s;
-- the section state (mid-stance, ``biped_mj.stability``) converging: its stride-to-stride change
+- the section state (mid-stance, ``biped_mj.analysis.stability``) converging: its stride-to-stride change
   over the last strides below 1e-3 (rad, rad/s), a hundredth of the first strides' change;
 - the analytic plant tracks to 5e-3 rad (measured 2.5-2.8 mrad): the error is the test
   plant's own, first order in its semi-implicit Euler step with the torque held over each
@@ -17,11 +17,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from biped_mj.bridge import Bridge
-from biped_mj.metrics import rollout_summary
-from biped_mj.model import Biped
+from biped_mj.gait.table import StrideTable
+from biped_mj.gait.trajectory import load_trajectory
 from biped_mj.params import PARAMS
-from biped_mj.rollout import Push, simulate, stride_table
+from biped_mj.robot.bridge import Bridge
+from biped_mj.robot.model import Biped
+from biped_mj.sim.rollout import simulate
+from biped_mj.sim.rules import Push
 from controllers.tracker import RunningTracker
 
 ROBOTS = ("I", "II")
@@ -30,7 +32,6 @@ ROBOTS = ("I", "II")
 @pytest.fixture(scope="module", params=ROBOTS)
 def run20(request):
     ro = simulate(request.param, "consistent", strides=20, seed=0, progress=False)
-    ro.summary.update(rollout_summary(ro))
     return ro
 
 
@@ -55,7 +56,7 @@ def test_landings_on_time_and_loaded(run20):
     the press are for (measured: Robot I 1 ms early, loaded in 4-5 ms; Robot II 6-7 ms late,
     loaded at once). Without them Robot I landed 25 ms late and then hovered unloaded for
     25 ms; 10 ms is half the issue's 10 % band on the flight."""
-    from biped_mj.metrics import SETTLE_STRIDES, body_weight
+    from biped_mj.sim.summary import SETTLE_STRIDES, body_weight
 
     a, ev = run20.arrays, run20.summary["events"]
     weight = body_weight()
@@ -93,7 +94,7 @@ def test_push_is_survived(robot, impulse):
     issue's test): no fall, and within 20 strides the speed is back in the 2.0 +/- 0.06 m/s
     band (the mean of the last 5 strides). See the README for the pushes each robot survives
     over more seeds."""
-    from biped_mj.metrics import stride_bounds
+    from biped_mj.sim.summary import stride_bounds
 
     push = Push(stride=10, impulse_x=impulse)  # N s
     ro = simulate(robot, "consistent", strides=30, push=push, seed=0, progress=False)
@@ -120,7 +121,7 @@ def test_tracker_on_the_analytic_model(robot):
     """No contact model in between: the plant is the paper's stance/flight dynamics itself."""
     model = Biped(robot)
     bridge = Bridge(model)
-    table = stride_table(robot, "consistent", model)
+    table = StrideTable.from_trajectory(load_trajectory("consistent", robot), model)
     limits = np.full(8, 1e9)
     ctl = RunningTracker(model, table, limits)
     ctl.reset(0, 0.0)
@@ -163,13 +164,13 @@ def test_tracker_on_the_analytic_model(robot):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_floquet_multipliers_inside_unit_circle(robot):
-    """The return map (mid-stance section, biped_mj.stability) is contracting: every Floquet
+    """The return map (mid-stance section, biped_mj.analysis.stability) is contracting: every Floquet
     multiplier inside the unit circle. The Jacobian is fitted (total least squares) to 34
     perturbed starts (5e-3 in rad, m, rad/s) followed over 6 strides each. With 1 ms event
     timing the leading multiplier depends on the perturbation size and the settling strides
     (measured over 5e-3 and 1e-2, 8 and 12 strides: Robot I 0.48-0.73, Robot II 0.81-0.88),
     below the bound of 1 throughout."""
-    from biped_mj.stability import floquet
+    from biped_mj.analysis.stability import floquet
 
     res = floquet(robot, "consistent", settle=8, eps=5e-3, progress=False)
     assert np.isfinite(res["multipliers_abs"]).all()
@@ -181,7 +182,7 @@ def test_measured_against_analytic(run20):
     trajectory and MuJoCo's sensors agree: F_n within 5 % of its peak, joint power within 10 %
     (RMS), the issue's bounds. The residual is the soft contact: the toe moves ~1 mm, which
     the stance model drops (the floating-base model keeps it and agrees to round-off)."""
-    from biped_mj.metrics import cross_check
+    from biped_mj.analysis.metrics import cross_check
 
     cc = cross_check(run20.robot, run20.arrays)
     assert cc["samples"] > 1000
@@ -195,7 +196,7 @@ def test_floating_base_model_equals_the_sensors(run20):
     every sample, both robots. Bound 1e-9: the Lagrangian equals MuJoCo's rigid-body dynamics
     to ~1e-14 (test_mujoco), the bridge adds round-off; a wrong frame, sign or sensor would be
     O(1)."""
-    from biped_mj.metrics import cross_check
+    from biped_mj.analysis.metrics import cross_check
 
     cc = cross_check(run20.robot, run20.arrays)
     assert cc["floating_samples"] > 5000
@@ -210,12 +211,8 @@ def test_energy_is_the_integral_of_the_logged_power(run20):
     actuator work in established single stance matches the analytic joint work on
     the simulated motion within 10 % of the absolute work there (the power cross-check's bound,
     integrated; touchdown transients are outside the toe-fixed stance model)."""
-    from biped_mj.metrics import (
-        SETTLE_STRIDES,
-        analytic_on_trajectory,
-        single_stance_mask,
-        stride_bounds,
-    )
+    from biped_mj.analysis.metrics import analytic_on_trajectory, single_stance_mask
+    from biped_mj.sim.summary import SETTLE_STRIDES, stride_bounds
 
     a = run20.arrays
     bounds = [b for b in stride_bounds(a["stride"]) if a["stride"][b[0]] >= SETTLE_STRIDES]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from biped_mj.stability import fit_linear_map
+from biped_mj.analysis.stability import fit_linear_map
 
 
 def test_fit_recovers_a_linear_map_exactly():

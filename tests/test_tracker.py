@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.tracker import placement_shift
+from controllers.kernels import placement_shift
 
 
 @pytest.mark.parametrize("band", [0.0, 0.03])

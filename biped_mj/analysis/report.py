@@ -1,0 +1,397 @@
+"""``REPRODUCTION.md``: each claim of the paper against the project's numbers, with a verdict.
+
+``write_report`` runs the analysis (``analyze.analyze``) for both robots on the built-in
+``paper`` gait, and on the ``consistent`` gaits where they have been generated, and writes the
+report. Every number in it comes from that run (``biped-mj report`` regenerates it; the figures
+come from ``biped-mj all`` or ``python -m biped_mj.analysis.paper_figures renders``). Later sections are added
+by the caller: ``closed_loop`` (numbers of the MuJoCo runs, per robot) and ``extra_sections``
+(already written markdown).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from biped_mj.analysis.inverse_dynamics import analyze
+from biped_mj.gait.spec import GAIT_DIR, gait_path, save_gait
+from biped_mj.gait.trajectory import load_gait
+from biped_mj.io import atomic_write_text
+from biped_mj.params import PARAMS
+
+PAPER = {
+    "energy_kJ": {"I": 1.108, "II": 0.527},  # section 5.2, per stride
+    "energy_ratio": 1.108 / 0.527,  # "more than 2 times"
+    "ngrf_ratio": 4.0,  # section 5.1, "nearly 4 times"
+    "stride_s": 0.427,  # section 5, as printed
+}
+
+# Human reference values (running), with sources.
+HUMAN = [
+    ("Peak vertical ground reaction force", "about 2.5 BW at 3 m/s rising to 2.8 BW at 5 m/s",
+     "Munro, Miller & Fuglevand, J. Biomech. 20 (1987) 147-155"),
+    ("Peak vertical ground reaction force", "2.8 BW at 4.5 m/s (active peak)",
+     "Cavanagh & Lafortune, J. Biomech. 13 (1980) 397-406"),
+    ("Forefoot strike", "no impact transient; single-hump vertical force",
+     "Lieberman et al., Nature 463 (2010) 531-535"),
+    ("Knee flexion", "~20 deg at contact, ~40-45 deg mid-stance, ~90+ deg in swing",
+     "Novacheck, Gait & Posture 7 (1998) 77-95"),
+    ("Centre-of-mass vertical excursion", "5-10 cm, decreasing with speed",
+     "Novacheck (1998); spring-mass model: Blickhan, J. Biomech. 22 (1989) 1217-1227"),
+    ("Peak sagittal joint moments", "roughly 3-4 N m/kg at knee and ankle (~200-260 N m at "
+     "65 kg)", "Novacheck (1998)"),
+]
+
+
+def _f(x: Any, digits: int = 0) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, float | int | np.floating | np.integer):
+        if not math.isfinite(float(x)):
+            return "n/a"
+        return f"{float(x):,.{digits}f}"
+    return str(x)
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def sparse_variant(keep_every: int = 4) -> Path:
+    """The paper gait with only every ``keep_every``-th breakpoint of each channel (touchdown
+    and toe-off kept): the sparse breakpoint sets of digitised photographs. Written to a
+    temporary file; returns its path."""
+    spec = load_gait("paper", "I")
+    sparse = copy.deepcopy(spec)
+    events = np.array([0.0, spec.stance_s, spec.stride_s, spec.stride_s + spec.stance_s])
+    for ch in sparse.channels.values():
+        t = ch["t_s"]
+        keep = (np.arange(len(t)) % keep_every == 0) | np.isin(np.round(t, 6), np.round(events, 6))
+        for k in ch:
+            ch[k] = ch[k][keep]
+    sparse.name = f"paper, every {keep_every}th breakpoint"
+    fd, tmp = tempfile.mkstemp(prefix="paper_sparse_", suffix=".json")
+    os.close(fd)
+    return save_gait(sparse, tmp)
+
+
+def _verdict_ratio(ours: float, paper: float, tol: float = 0.15) -> str:
+    return "reproduced" if abs(ours / paper - 1.0) <= tol else "not reproduced"
+
+
+def _net_factor(x: dict[str, Any]) -> float:
+    return x["energy_abs_J_per_stride"] / max(abs(x["energy_net_J_per_stride"]), 1e-9)
+
+
+def _verdict_maxima(fractions: dict[str, float]) -> str:
+    start = any(f < 0.15 for f in fractions.values())
+    end = any(f > 0.6 for f in fractions.values())
+    if start and end:
+        return "reproduced"
+    return "partly (end only)" if end else ("partly (start only)" if start else "not reproduced")
+
+
+def _claims(s: dict[str, dict[str, Any]]) -> str:
+    i, ii = s["I"], s["II"]
+    ratio = {k: i[f"energy_{k}_J_per_stride"] / ii[f"energy_{k}_J_per_stride"]
+             for k in ("abs", "pos", "net")}
+    ngrf_ratio = i["ngrf_peak_N"] / ii["ngrf_peak_N"]
+    bound_bw = PARAMS.run.stride / PARAMS.run.stance
+    bw = i["body_weight_N"]
+    e_rows = []
+    for r in ("I", "II"):
+        x = s[r]
+        paper_j = PAPER["energy_kJ"][r] * 1e3
+        e_rows.append((
+            f"Robot {r} energy per stride", f"{PAPER['energy_kJ'][r]:.3f} kJ",
+            f"E_abs {_f(x['energy_abs_J_per_stride'])} J, E_pos "
+            f"{_f(x['energy_pos_J_per_stride'])} J, E_net {_f(x['energy_net_J_per_stride'])} J",
+            _verdict_ratio(x["energy_abs_J_per_stride"], paper_j, 0.15),
+            f"{x['energy_abs_J_per_stride'] / paper_j:.0%} of the paper's number with the likely "
+            "reading (E_abs). The paper defines neither its energy nor its gait (its "
+            "breakpoints are unpublished), and the magnitude moves with both: E_pos is "
+            f"{x['energy_abs_J_per_stride'] / x['energy_pos_J_per_stride']:.1f}x smaller, "
+            f"E_net {_net_factor(x):.0f}x smaller.",
+        ))
+    v_ratio = _verdict_ratio(ratio["abs"], PAPER["energy_ratio"], 0.15)
+    human_lo, human_hi = 2.5, 2.8
+    peak_bw = i["ngrf_peak_body_weights"]
+    near_human = human_lo * 0.9 <= peak_bw <= human_hi * 1.1
+    rows = [
+        *e_rows,
+        ("Energy ratio Robot I / Robot II", f"{PAPER['energy_ratio']:.2f} ('more than 2')",
+         f"E_abs {ratio['abs']:.2f}, E_pos {ratio['pos']:.2f}, E_net {ratio['net']:.2f}",
+         f"{v_ratio} for E_abs only",
+         "With absolute work the ratio matches; it comes mostly from the support ankle and hip "
+         f"(Robot I {_f(i['energy_abs_J_per_stride_by_joint']['ankle_s'])} + "
+         f"{_f(i['energy_abs_J_per_stride_by_joint']['hip_s'])} J, Robot II "
+         f"{_f(ii['energy_abs_J_per_stride_by_joint']['ankle_s'])} + "
+         f"{_f(ii['energy_abs_J_per_stride_by_joint']['hip_s'])} J), not from the knee (Robot I "
+         f"{_f(i['energy_abs_J_per_stride_by_joint']['knee_s'])} J, Robot II's slide "
+         f"{_f(ii['energy_abs_J_per_stride_by_joint']['knee_s'])} J): Robot II's shank stays "
+         "on the hip-ankle line, so its ankle turns less for the same foot path. Net work "
+         "reverses the order."),
+        ("NGRF Robot I / Robot II", "nearly 4", f"{ngrf_ratio:.2f} "
+         f"({_f(i['ngrf_peak_N'])} N vs {_f(ii['ngrf_peak_N'])} N)", "refuted",
+         "F_n = sum m_i (a_ci + g)_y follows from the COM path, which the common hip, ankle, "
+         "foot and torso breakpoints fix for both robots; the knees only redistribute a little "
+         "leg mass. And it cannot be 4x: over a periodic stride the stance impulse balances "
+         f"gravity, mean stance F_n = M g (T_stride / T_stance) = {bound_bw:.2f} BW for either "
+         f"robot (here {i['ngrf_mean_stance_N'] / bw:.2f} and "
+         f"{ii['ngrf_mean_stance_N'] / bw:.2f} BW; the rest is the prescribed flight's "
+         "non-ballistic vertical force), so Robot II's peak is at least that and Robot I's "
+         f"would have to exceed {4 * bound_bw:.1f} BW."),
+        ("Robot I F_n close to human measurements", "yes (qualitative)",
+         f"peak {_f(i['ngrf_peak_N'])} N = {peak_bw:.2f} BW, single hump",
+         "consistent, by construction" if near_human else "not reproduced",
+         f"Human peaks are {human_lo}-{human_hi} BW (table below). Here it holds because the "
+         "gait's hip path was designed from a human-like (half-sine) force with the paper's "
+         "timing; F_n is a property of the prescribed motion, not of Robot I."),
+        ("Recovery-leg torques near zero", "yes",
+         f"stance RMS swing/support {i['swing_over_support_rms_ratio']:.1%} (I), "
+         f"{ii['swing_over_support_rms_ratio']:.1%} (II); swing-leg peaks "
+         f"{_f(i['joint_peak_abs']['hip_w'])} N m hip (I)", "holds in stance",
+         "While the other leg is on the ground the swing leg needs little torque. In flight the "
+         "leg that just left the ground carries the wrench the non-ballistic prescribed flight "
+         f"needs 'from nowhere' (up to {_f(i['flight_residual_force_max_N'])} N, applied at "
+         "its toe by the paper's flight model), so its joints show large, unphysical torques."),
+        ("Support-leg torque maxima at the start and end of stance", "yes (impact, push-off)",
+         "peaks at " + ", ".join(
+             f"{k.split('_')[0]} {v:.0%}" for k, v in
+             i["support_peak_time_fraction_of_stance"].items()) + " of stance (I)",
+         _verdict_maxima(i["support_peak_time_fraction_of_stance"]),
+         "The maxima fall in the push-off half. A spline gait whose toe lands at rest has no "
+         "impact; the paper's start-of-stance maxima look like spline artefacts of sparse "
+         "breakpoints (see the sparse variant below, where the touchdown and toe-off spikes "
+         "appear)."),
+        ("Stride duration", "0.427 s", f"{PARAMS.run.stride:.3f} s", "paper slip",
+         "0.267 s stance + 0.2 s flight = 0.467 s (the paper's 0.427 s is an arithmetic slip)."),
+        ("M_s(1,2), Eqs 5 and 6", "as printed", "reproduced", "reproduced",
+         "The model's mass matrix entry equals Eqs 5, 6 at random states "
+         "(tests/test_model.py); Eq 9's M_f = M_s holds for the 9x9 angle block."),
+        ("F_t 'so difficult' to calculate", "F_n only",
+         f"peak |F_t| {_f(i['tgrf_peak_abs_N'])} N (I), {_f(ii['tgrf_peak_abs_N'])} N (II)",
+         "not so", "F = sum m_i (a_ci + g y): both components come from Newton on the whole "
+         "body (and equal the Lagrangian's base rows, tests/test_analyze.py)."),
+    ]
+    return _table(("Claim", "Paper", "This project (paper gait)", "Verdict", "Reason"), rows)
+
+
+def _robot_table(s: dict[str, dict[str, Any]]) -> str:
+    keys = [
+        ("energy_abs_J_per_stride", "E_abs (J/stride)", 1),
+        ("energy_pos_J_per_stride", "E_pos (J/stride)", 1),
+        ("energy_net_J_per_stride", "E_net (J/stride)", 1),
+        ("ngrf_peak_N", "peak F_n (N)", 0),
+        ("ngrf_peak_body_weights", "peak F_n (body weights)", 2),
+        ("ngrf_mean_stance_N", "mean stance F_n (N)", 0),
+        ("ngrf_min_N", "min stance F_n (N, < 0: ground would pull)", 0),
+        ("tgrf_peak_abs_N", "peak abs F_t (N)", 0),
+        ("friction_ratio_max", "max abs F_t / F_n (F_n > 5% BW)", 2),
+        ("toe_moment_max_Nm", "max abs toe moment (N m; point contact: 0)", 1),
+        ("toe_moment_rms_Nm", "RMS toe moment in stance (N m)", 1),
+        ("flight_residual_force_max_N", "max flight residual force (N; ballistic: 0)", 0),
+        ("flight_residual_moment_about_com_max_Nm",
+         "max flight residual moment about the COM (N m; 0)", 0),
+        ("toe_drift_max_m", "spline toe drift in stance (m)", 6),
+        ("hip_vertical_excursion_m", "hip vertical excursion (m)", 3),
+    ]
+    robots = [r for r in ("I", "II") if r in s]
+    rows = [[label] + [_f(s[r].get(k), d) for r in robots] for k, label, d in keys]
+    for j in s[robots[0]]["joint_names"]:
+        unit = {r: s[r]["joint_units"][s[r]["joint_names"].index(j)] for r in robots}
+        rows.append([f"peak abs {j}"] + [f"{_f(s[r]['joint_peak_abs'][j])} {unit[r]}"
+                                          for r in robots])
+    for j in s[robots[0]]["joint_names"]:
+        rows.append([f"E_abs {j} (J/stride)"] + [
+            _f(s[r]["energy_abs_J_per_stride_by_joint"][j], 1) for r in robots])
+    return _table(["Quantity"] + [f"Robot {r}" for r in robots], rows)
+
+
+def _consistent_section() -> tuple[str, dict[str, dict[str, Any]]]:
+    found: dict[str, dict[str, Any]] = {}
+    missing = []
+    for r in ("I", "II"):
+        if gait_path("consistent", r).exists():
+            found[r] = analyze(r, "consistent")[1]
+        else:
+            missing.append(r)
+    lines = ["## Physically consistent gaits", ""]
+    if missing:
+        lines.append(
+            "The consistent gait file is not generated for Robot " + " and ".join(missing)
+            + f" ({', '.join(str(GAIT_DIR / f'consistent_{r.lower()}.json') for r in missing)} "
+            "missing): `biped-mj gait optimize --robot R` writes it, and `biped-mj report` then "
+            "adds its numbers here.")
+        lines.append("")
+    if found:
+        lines.append(
+            "Gaits optimised for zero toe moment in stance, ballistic flight and the legs "
+            "swapped each stride (`biped-mj analyze --robot R --gait consistent`; the residuals "
+            "left are in the table). Their energies depend on the optimiser's bounds and cost, "
+            "listed with them where the gait file records them.")
+        lines.append("")
+        lines.append(_robot_table(found))
+        for r, x in found.items():
+            extra = {k: x[k] for k in ("gait_cost", "gait_bounds", "gait_weights") if k in x}
+            if extra:
+                lines.append("")
+                lines.append(f"Robot {r} gait cost and bounds: `{json.dumps(extra)}`")
+        if "I" in found and "II" in found:
+            ratio = (found["I"]["energy_abs_J_per_stride"]
+                     / found["II"]["energy_abs_J_per_stride"])
+            lines.append("")
+            lines.append(f"E_abs ratio Robot I / Robot II on the consistent gaits: {ratio:.2f} "
+                         f"(paper {PAPER['energy_ratio']:.2f}); NGRF peak ratio "
+                         f"{found['I']['ngrf_peak_N'] / found['II']['ngrf_peak_N']:.2f}.")
+    return "\n".join(lines), found
+
+
+def _closed_loop_section(closed_loop: dict[str, Any] | None) -> str:
+    lines = ["## Closed loop in MuJoCo", ""]
+    if not closed_loop:
+        lines.append("Not part of this report run: `biped-mj all` runs both robots closed-loop "
+                     "and passes their numbers to `report.write_report(closed_loop=...)`.")
+        return "\n".join(lines)
+    robots = [r for r in ("I", "II") if r in closed_loop] or list(closed_loop)
+    if all(isinstance(closed_loop[r], dict) for r in robots):
+        keys: list[str] = []
+        for r in robots:
+            keys += [k for k in closed_loop[r] if k not in keys]
+        rows = [[k] + [_f(closed_loop[r].get(k), 3) if isinstance(closed_loop[r].get(k),
+                                                                  float | int)
+                       else str(closed_loop[r].get(k, "")) for r in robots] for k in keys]
+        lines.append(_table(["Quantity"] + [f"Robot {r}" for r in robots], rows))
+    else:
+        lines.append("```\n" + json.dumps(closed_loop, indent=1, default=str) + "\n```")
+    return "\n".join(lines)
+
+
+def report_text(
+    closed_loop: dict[str, Any] | None = None,
+    extra_sections: Sequence[tuple[str, str]] = (),
+) -> str:
+    """The report as markdown (runs the analyses; a few seconds)."""
+    res = {r: analyze(r, "paper") for r in ("I", "II")}
+    s = {r: v[1] for r, v in res.items()}
+    sparse_path = sparse_variant()
+    try:
+        sp = {r: analyze(r, str(sparse_path))[1] for r in ("I", "II")}
+    finally:
+        sparse_path.unlink(missing_ok=True)
+    consistent, _ = _consistent_section()
+    spec = load_gait("paper", "I")
+    run = PARAMS.run
+    parts = [
+        "# Reproduction of the paper's claims",
+        "",
+        "_Generated by `biped-mj report` (biped_mj/report.py); do not edit by hand. Every "
+        "number below is computed by that command._",
+        "",
+        "Paper: \"Dynamics simulation of two biped running robots\" (ICME 2007), Robot I with "
+        "rotary knees, Robot II with prismatic (telescopic) knees, 2 m/s, stance "
+        f"{run.stance} s, flight {run.flight} s. Reproduced pipeline (paper sections 4-5): "
+        "periodic cubic splines through hip, ankle, foot and torso breakpoints, inverse "
+        "kinematics of each robot, arms by Eqs 13-14, Lagrangian inverse dynamics (Eqs 4, 8), "
+        "joint torques by virtual work, ground force by Newton "
+        "(`biped-mj analyze --robot R --gait paper --out DIR`).",
+        "",
+        "The paper's breakpoints came from unpublished photographs, so the `paper` gait is the "
+        "project's own human-like forefoot (toe) running gait with the paper's timing "
+        "(biped_mj/gaits/paper.json, written by `biped_mj.gait.design_paper_gait`; sources "
+        "below). Its hip follows a spring-mass path: ballistic in flight, a half-sine force "
+        f"in stance; vertical excursion {s['I']['hip_vertical_excursion_m'] * 100:.1f} cm, "
+        "more than a human's 5-10 cm because the paper's 0.2 s flight alone lifts the body "
+        "4.9 cm.",
+        "",
+        "Energy per stride (one stance + one flight), docs/design.md, section 2: E_abs = int sum_j "
+        "|tau_j omega_j| dt (no regeneration; the likely reading), E_pos = int sum_j "
+        "max(tau_j omega_j, 0) dt, E_net = int sum_j tau_j omega_j dt, omega_j the joint's "
+        "relative rate (slide rate for Robot II's knees).",
+        "",
+        "## Claims",
+        "",
+        _claims(s),
+        "",
+        "## The paper gait, both robots",
+        "",
+        _robot_table(s),
+        "",
+        "The prescribed gait is not physically possible for a point-footed robot, like any "
+        "kinematic gait that ignores the dynamics: the ground would have to apply a moment at "
+        "the toe and, in flight, a force and moment from nowhere. The paper never checks "
+        "this; the next section's gaits remove both.",
+        "",
+        "## Sensitivity: sparse breakpoints",
+        "",
+        "The same gait with every 4th breakpoint only (about 4 per stance, like points "
+        "digitised from a few photographs): the splines no longer bring the toe to rest at "
+        "touchdown and toe-off, and torque and force spikes appear at both ends of stance.",
+        "",
+        _table(
+            ["Quantity", "Robot I dense", "Robot I sparse", "Robot II dense", "Robot II sparse"],
+            [[label] + [_f(x[k], d) for x in (s["I"], sp["I"], s["II"], sp["II"])]
+             for k, label, d in (
+                 ("energy_abs_J_per_stride", "E_abs (J/stride)", 0),
+                 ("ngrf_peak_N", "peak F_n (N)", 0),
+                 ("ngrf_min_N", "min F_n (N)", 0),
+                 ("toe_moment_max_Nm", "max toe moment (N m)", 0),
+                 ("toe_drift_max_m", "toe drift (m)", 4),
+             )]
+            + [["peak abs ankle_s (N m)"] + [_f(x["joint_peak_abs"]["ankle_s"]) for x in
+                                              (s["I"], sp["I"], s["II"], sp["II"])]]
+            + [["peak time of ankle_s (fraction of stance)"] + [
+                f"{x['support_peak_time_fraction_of_stance']['ankle_s']:.2f}"
+                for x in (s["I"], sp["I"], s["II"], sp["II"])]],
+        ),
+        "",
+        consistent,
+        "",
+        _closed_loop_section(closed_loop),
+        "",
+    ]
+    for title, body in extra_sections:
+        parts += [f"## {title}", "", body.strip(), ""]
+    parts += [
+        "## Human reference values",
+        "",
+        _table(["Quantity", "Value", "Source"], HUMAN),
+        "",
+        "Sources of the paper gait's design: " + "; ".join(
+            src.split(". Used for:")[0] for src in spec.sources) + ".",
+        "",
+        "## Reproduce",
+        "",
+        "```",
+        "biped-mj report                                   # this file",
+        "biped-mj analyze --robot I --gait paper --out out/I --figures",
+        "biped-mj analyze --robot II --gait paper --out out/II --figures",
+        "python -m biped_mj.analysis.paper_figures renders                # Figs 4-13, comparison, sticks",
+        "python -m biped_mj.gait.spec                           # rewrites gaits/paper.json",
+        "```",
+        "",
+    ]
+    return "\n".join(parts)
+
+
+def write_report(
+    path: str | os.PathLike[str] = "REPRODUCTION.md",
+    closed_loop: dict[str, Any] | None = None,
+    extra_sections: Sequence[tuple[str, str]] = (),
+) -> Path:
+    """Regenerate ``REPRODUCTION.md`` (atomic write); returns its path.
+
+    ``closed_loop``: per robot, the closed-loop run's headline numbers (units in the keys);
+    ``extra_sections``: (title, markdown) pairs appended before the human reference values.
+    """
+    return atomic_write_text(path, report_text(closed_loop, extra_sections))

@@ -1,0 +1,132 @@
+"""The main job (``make run``, ``biped-mj all``): both robots, end to end.
+
+For each robot: the paper gait and the shipped consistent gait through the analytic inverse
+dynamics (``analyze``), a closed-loop run of the consistent gait in MuJoCo, its video and
+figures, and runs with torso pushes of ``PUSHES`` N s at stride ``PUSH_STRIDE`` (a
+push-recovery figure); then the paper figures and ``REPRODUCTION.md`` with the closed-loop
+numbers. Outputs
+go to ``out`` (default ``renders/``); per-robot data (reference.npz, rollout.npz, summary.json)
+to ``out/data/robot_<r>/``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from biped_mj.io import atomic_dir, write_json, write_npz
+from biped_mj.params import ROBOTS
+
+PUSHES = (-10.0, -5.0, 5.0, 10.0)  # N s, horizontal, on the torso at a flight apex
+PUSH_STRIDE = 10  # the issue's push test: stride 10, speed back within 20 strides
+
+
+def report_row(summary: dict[str, Any]) -> dict[str, str]:
+    """The closed-loop numbers of a run summary as report strings, one per quantity."""
+    s = summary
+    row = {
+        "strides completed / requested": f"{s['strides_completed']} / {s['strides_requested']}",
+        "fell": f"yes ({s['fall_reason']})" if s["fell"] else "no",
+    }
+    if s.get("steady_strides"):
+        row.update({
+            "speed (m/s)": f"{s['speed_mps']:.4f} +/- {s['speed_std_mps']:.4f}",
+            "stance / flight (s)": f"{s['stance_s']:.3f} / {s['flight_s']:.3f}",
+            "E_abs / E_pos / E_net (J/stride)": (
+                f"{s['energy_abs_J_per_stride']:.0f} / {s['energy_pos_J_per_stride']:.0f} / "
+                f"{s['energy_net_J_per_stride']:.0f}"
+            ),
+            "same on the reference gait (J/stride)": (
+                "{energy_abs_J_per_stride:.0f} / {energy_pos_J_per_stride:.0f} / "
+                "{energy_net_J_per_stride:.0f}".format(**s["reference_consistent"])
+            ),
+            "peak F_n (N, body weights)": (
+                f"{s['ngrf_peak_N']:.0f} ({s['ngrf_peak_body_weights']:.2f})"
+            ),
+            "vertical impulse / (M g T)": f"{s['vertical_impulse_over_MgT']:.4f}",
+            "fore-aft impulse (N s per stride)": f"{s['fore_aft_impulse_Ns_per_stride']:.3f}",
+            "F_n: stance model (toe fixed) vs sensors, single stance, RMS / peak": (
+                f"{100 * s['cross_check']['fn_rms_error_over_peak']:.1f} %"
+            ),
+            "joint power: stance model vs actuators, single stance, RMS / RMS": (
+                f"{100 * s['cross_check']['power_rms_error_over_rms']:.1f} %"
+            ),
+            "floating-base model, every sample: F_n / power": (
+                f"{s['cross_check']['floating_fn_rms_error_over_peak']:.0e} / "
+                f"{s['cross_check']['floating_power_rms_error_over_rms']:.0e}"
+            ),
+        })
+    return row
+
+
+def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dict[str, Any]:
+    """Run everything; returns the closed-loop report rows (``report_row``) by robot."""
+    from biped_mj.analysis.inverse_dynamics import analyze
+    from biped_mj.analysis.metrics import cross_check
+    from biped_mj.analysis.paper_figures import paper_figures
+    from biped_mj.analysis.report import write_report
+    from biped_mj.analysis.run_figures import (
+        measured_vs_analytic_figure,
+        push_recovery_figure,
+        tracking_figure,
+    )
+    from biped_mj.sim.rollout import simulate
+    from biped_mj.sim.rules import Push
+    from biped_mj.sim.summary import stride_speeds
+
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    refs: dict[str, Any] = {}
+    sums: dict[str, Any] = {}
+    closed: dict[str, Any] = {}
+    pushed: dict[str, dict[float, Any]] = {}
+    for robot in ROBOTS:
+        ref, summ = analyze(robot, "paper")
+        refs[robot], sums[robot] = ref, summ
+        cref, csumm = analyze(robot, "consistent")
+        print(f"robot {robot}: analytic inverse dynamics of the paper and consistent gaits")
+        ro = simulate(robot, "consistent", strides=strides, seed=0)
+        ro.summary["cross_check"] = cross_check(robot, ro.arrays)
+        ro.summary["reference_consistent"] = {
+            k: csumm[k]
+            for k in ("energy_abs_J_per_stride", "energy_pos_J_per_stride",
+                      "energy_net_J_per_stride", "ngrf_peak_N")
+            if k in csumm
+        }
+        closed[robot] = report_row(ro.summary)
+        pushed[robot] = {}
+        for p in PUSHES:
+            pr = simulate(robot, "consistent", strides=PUSH_STRIDE + 20,
+                          push=Push(stride=PUSH_STRIDE, impulse_x=p), seed=0, progress=False)
+            pushed[robot][p] = pr
+            v = stride_speeds(pr.arrays)
+            closed[robot][f"push {p:+g} N s at stride {PUSH_STRIDE}: speed 20 strides on (m/s)"] = (
+                f"fell ({pr.summary['fall_reason']})" if pr.summary["fell"]
+                else f"{v[-5:].mean():.3f}"
+            )
+        data = out_dir / "data" / f"robot_{robot.lower()}"
+        with atomic_dir(data) as tmp:
+            write_npz(tmp / "reference.npz", **cref)
+            write_npz(tmp / "rollout.npz", **ro.arrays, robot=np.array(robot))
+            write_json(tmp / "summary.json", ro.summary)
+        tracking_figure(ro, out_dir / f"robot_{robot.lower()}_tracking.png")
+        measured_vs_analytic_figure(ro, out_dir / f"robot_{robot.lower()}_measured_vs_analytic.png")
+        if video:
+            from biped_mj.analysis.render import render_rollout
+
+            render_rollout(ro, out_dir / f"robot_{robot.lower()}_run.mp4", max_seconds=4.0)
+        s = ro.summary
+        print(
+            f"robot {robot}: {s['strides_completed']} strides, fell={s['fell']}, "
+            f"speed {s.get('speed_mps', float('nan')):.3f} m/s, "
+            f"E_abs {s.get('energy_abs_J_per_stride', float('nan')):.0f} J/stride"
+        )
+    push_recovery_figure(pushed, out_dir / "push_recovery.png", PUSH_STRIDE)
+    paper_figures(refs, sums, out_dir)
+    path = write_report("REPRODUCTION.md", closed_loop=closed)
+    print(f"wrote {path} and figures in {out_dir} in {time.perf_counter() - t0:.0f} s")
+    return closed

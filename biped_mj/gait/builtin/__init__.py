@@ -1,0 +1,1 @@
+"""The built-in gait files (JSON; package data)."""

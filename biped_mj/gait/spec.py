@@ -1,0 +1,204 @@
+"""The gait file format: ``GaitSpec`` in memory, its JSON form, reading and writing.
+
+A gait (paper section 4) prescribes, over one cycle (two strides), the hip, both ankles, both
+foot angles and the torso angle as breakpoints; ``biped_mj.gait.trajectory`` splines them and
+solves the inverse kinematics. This module checks the file's *format* only (fields, types,
+breakpoint times, the timing fields against the breakpoints); whether a robot can follow the
+gait is ``trajectory.validate``.
+Gait file format (JSON, ``"format": "biped_mj-gait"``, ``"version": 1``)::
+
+    {
+      "format": "biped_mj-gait", "version": 1,
+      "name": "paper", "description": "...", "sources": ["..."],
+      "robot": null,                       # or "I" / "II" when designed for one robot
+      "speed_mps": 2.0, "stance_s": 0.267, "flight_s": 0.2,
+      "channels": {
+        "hip":     {"t_s": [...], "x_m": [...], "y_m": [...]},
+        "ankle_1": {"t_s": [...], "x_m": [...], "y_m": [...]},   # leg A (the left leg)
+        "ankle_6": {"t_s": [...], "x_m": [...], "y_m": [...]},   # leg B (the right leg)
+        "foot_1":  {"t_s": [...], "q_rad": [...]},               # leg A foot angle
+        "foot_6":  {"t_s": [...], "q_rad": [...]},               # leg B foot angle
+        "torso":   {"t_s": [...], "q_rad": [...]}                # q7
+      }
+    }
+
+Other top-level fields (for example an optimiser's ``cost`` and ``bounds``) are kept as they are
+(``GaitSpec.extra``) and reported beside the gait's energies.
+
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_mj.io import atomic_write_text
+
+Array = NDArray[np.float64]
+
+FORMAT = "biped_mj-gait"
+VERSION = 1
+GAIT_DIR = Path(__file__).resolve().parent / "builtin"
+POINT_CHANNELS = ("hip", "ankle_1", "ankle_6")  # (x_m, y_m) channels
+ANGLE_CHANNELS = ("foot_1", "foot_6", "torso")  # q_rad channels
+CHANNELS = POINT_CHANNELS + ANGLE_CHANNELS
+
+
+# --------------------------------------------------------------------------- the file format
+@dataclass
+class GaitSpec:
+    """One gait file in memory. ``channels[name]`` maps ``"t_s"`` and the value keys
+    (``"x_m"``, ``"y_m"`` or ``"q_rad"``) to 1-D float arrays of equal length."""
+
+    name: str
+    speed_mps: float  # m/s
+    stance_s: float  # s
+    flight_s: float  # s
+    channels: dict[str, dict[str, Array]]
+    description: str = ""
+    sources: list[str] = field(default_factory=list)
+    robot: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)  # other top-level fields, kept as is
+
+    @property
+    def stride_s(self) -> float:
+        """s, one stance plus one flight."""
+        return self.stance_s + self.flight_s
+
+    @property
+    def cycle_s(self) -> float:
+        """s, two strides."""
+        return 2.0 * self.stride_s
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON object of the file format (lists of floats), extra fields after the rest."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "name": self.name,
+            "description": self.description,
+            "sources": list(self.sources),
+            "robot": self.robot,
+            "speed_mps": float(self.speed_mps),
+            "stance_s": float(self.stance_s),
+            "flight_s": float(self.flight_s),
+            "channels": {
+                c: {k: [float(x) for x in v] for k, v in self.channels[c].items()}
+                for c in CHANNELS
+            },
+            **{k: v for k, v in self.extra.items() if k not in _KNOWN_FIELDS},
+        }
+
+
+_KNOWN_FIELDS = (
+    "format", "version", "name", "description", "sources", "robot", "speed_mps", "stance_s",
+    "flight_s", "channels",
+)
+
+
+def value_keys(channel: str) -> tuple[str, ...]:
+    return ("x_m", "y_m") if channel in POINT_CHANNELS else ("q_rad",)
+
+
+def _number(d: dict[str, Any], key: str, where: str, positive: bool = True) -> float:
+    if key not in d:
+        raise ValueError(f"{where}: missing field {key!r}")
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{where}: {key} = {v!r} is not a finite number")
+    if positive and v <= 0:
+        raise ValueError(f"{where}: {key} = {v!r} must be > 0")
+    return float(v)
+
+
+def spec_from_json(data: Any, where: str = "gait") -> GaitSpec:
+    """Parse and check the format of a gait JSON object (no kinematic checks)."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a JSON object, got {type(data).__name__}")
+    if data.get("format") != FORMAT:
+        raise ValueError(f"{where}: format {data.get('format')!r} is not {FORMAT!r}")
+    if data.get("version") != VERSION:
+        raise ValueError(f"{where}: version {data.get('version')!r} is not supported; allowed: 1")
+    for key in ("name", "channels"):
+        if key not in data:
+            raise ValueError(f"{where}: missing field {key!r}")
+    speed = _number(data, "speed_mps", where, positive=False)
+    stance = _number(data, "stance_s", where)
+    flight = _number(data, "flight_s", where)
+    robot = data.get("robot")
+    if robot is not None and robot not in ("I", "II"):
+        raise ValueError(f"{where}: robot {robot!r} is not allowed; allowed: null, 'I', 'II'")
+    sources = data.get("sources", [])
+    if not isinstance(sources, list) or not all(isinstance(s, str) for s in sources):
+        raise ValueError(f"{where}: sources must be a list of strings")
+    raw = data["channels"]
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where}: channels must be an object with {', '.join(CHANNELS)}")
+    cycle = 2.0 * (stance + flight)
+    channels: dict[str, dict[str, Array]] = {}
+    for c in CHANNELS:
+        if c not in raw or not isinstance(raw[c], dict):
+            raise ValueError(f"{where}: missing channel {c!r}")
+        entry: dict[str, Array] = {}
+        for key in ("t_s", *value_keys(c)):
+            if key not in raw[c]:
+                raise ValueError(f"{where}: channel {c!r} is missing field {key!r}")
+            v = raw[c][key]
+            if not isinstance(v, list) or not all(
+                isinstance(x, int | float) and not isinstance(x, bool) for x in v
+            ):
+                raise ValueError(f"{where}: {c}.{key} must be a list of numbers")
+            arr = np.asarray(v, dtype=float)
+            if not np.isfinite(arr).all():
+                raise ValueError(f"{where}: {c}.{key} has a non-finite value")
+            entry[key] = arr
+        t = entry["t_s"]
+        n = len(t)
+        if n < 4:
+            raise ValueError(f"{where}: channel {c!r} has {n} breakpoints; allowed: at least 4")
+        for key in value_keys(c):
+            if len(entry[key]) != n:
+                raise ValueError(
+                    f"{where}: {c}.{key} has {len(entry[key])} values but t_s has {n}"
+                )
+        steps = np.diff(t)
+        if (steps <= 0).any():
+            i = int(np.argmax(steps <= 0))
+            raise ValueError(
+                f"{where}: {c}.t_s is not strictly increasing at index {i + 1} "
+                f"({t[i]!r} then {t[i + 1]!r})"
+            )
+        if t[0] < 0 or t[-1] >= cycle:
+            bad = t[0] if t[0] < 0 else t[-1]
+            raise ValueError(
+                f"{where}: {c}.t_s value {bad!r} is outside [0, {cycle!r}) (one cycle)"
+            )
+        channels[c] = entry
+    return GaitSpec(
+        name=str(data["name"]), speed_mps=speed, stance_s=stance, flight_s=flight,
+        channels=channels, description=str(data.get("description", "")), sources=sources,
+        robot=robot, extra={k: v for k, v in data.items() if k not in _KNOWN_FIELDS},
+    )
+
+
+def save_gait(spec: GaitSpec, path: str | os.PathLike[str]) -> Path:
+    """Write ``spec`` as a gait JSON file (atomic)."""
+    return atomic_write_text(path, json.dumps(spec.to_json(), indent=1) + "\n")
+
+
+def gait_path(name_or_path: str, robot: str) -> Path:
+    """The file ``load_gait`` reads for ``name_or_path`` (built-in name or a path)."""
+    if name_or_path == "paper":
+        return GAIT_DIR / "paper.json"
+    if name_or_path == "consistent":
+        return GAIT_DIR / f"consistent_{robot.lower()}.json"
+    return Path(name_or_path)
+
+

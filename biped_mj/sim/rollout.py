@@ -1,0 +1,218 @@
+"""Closed-loop runs in MuJoCo: a controller on the MJCF robot, stride after stride.
+
+``ClosedLoop`` is one robot, one controller and the run's rules (``biped_mj.sim.rules``),
+stepped by the one loop of ``biped_mj.sim.loop`` (compiled for the project's tracker, plain
+Python for any other ``controllers.base.Controller``; the same logs). ``simulate`` runs it for a
+number of strides and returns the per-step log with its complete summary.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from biped_mj.gait.table import StrideTable
+from biped_mj.gait.trajectory import GaitTrajectory, load_trajectory
+from biped_mj.params import PARAMS, check_robot
+from biped_mj.robot.bridge import Bridge
+from biped_mj.robot.model import Biped
+from biped_mj.sim import loop as L
+from biped_mj.sim.rules import (
+    Push,
+    fall_reason,
+    floor_geoms,
+    initial_state,
+    instability,
+    load_model,
+)
+from biped_mj.sim.summary import rollout_summary
+from controllers.base import ControllerFactory
+from controllers.tracker import RunningTracker
+
+Array = NDArray[np.float64]
+
+CHUNK_STEPS = 250  # physics steps per call of the loop (progress bar, log growth, event room)
+LOG_ROWS = 20_000  # rows of a log to begin with (it grows by doubling)
+EVENT_ROOM = 8  # controller event-log slots kept free during a chunk
+
+
+@dataclass
+class Rollout:
+    """Per-step log of a closed-loop run (docs/design.md, section 4) and its headline numbers."""
+
+    robot: str
+    arrays: dict[str, Array]
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+class ClosedLoop:
+    """MuJoCo robot + controller under the run's rules, stepped by ``biped_mj.sim.loop``.
+
+    ``gait``: a built-in gait name, a gait file path, or an already loaded ``GaitTrajectory``
+    (validated once, where it was loaded).
+    """
+
+    def __init__(
+        self, robot: str, gait: str | GaitTrajectory = "consistent",
+        controller_factory: ControllerFactory | None = None, compiled: bool = True,
+    ) -> None:
+        check_robot(robot)
+        self.robot = robot
+        self.traj = gait if isinstance(gait, GaitTrajectory) else load_trajectory(gait, robot)
+        self.m, self.d = load_model(robot)
+        self.model = Biped(robot)
+        self.bridge = Bridge(self.model)
+        self.table = StrideTable.from_trajectory(self.traj, self.model)
+        limits = self.m.actuator_ctrlrange[:, 1].copy()
+        self.ctl = (controller_factory or RunningTracker)(self.model, self.table, limits)
+        m = self.m
+        self.floor_geoms = floor_geoms(m)
+        self.grf_adr = np.array([int(m.sensor_adr[m.sensor(f"grf_{s}").id]) for s in "lr"],
+                                dtype=np.int64)
+        self.torso = int(m.body("torso").id)
+        functions = L.mujoco_step_functions() if compiled else None
+        self.compiled = functions is not None and L.has_compiled_loop(self.ctl)
+        self._functions = functions if self.compiled else (L.PYTHON_STEP1, L.PYTHON_STEP2)
+        self._python = None if self.compiled else L.python_steps(self.m, self.d)
+        self._views = L.views(self.d)
+        self._scratch = L.new_log(m, 1)
+        self.set_push(None)
+        self.vi, self.vf = L.new_loop_state(self.d.time, False)
+
+    @property
+    def fell(self) -> bool:
+        """Whether the robot has fallen (the run is over)."""
+        return bool(self.vi[L.FELL])
+
+    @property
+    def reason(self) -> str:
+        """Why the robot fell ('' while it has not)."""
+        return fall_reason(self.m, int(self.vi[L.FELL]), int(self.vi[L.FALL_GEOM])) if (
+            self.fell) else ""
+
+    def set_push(self, push: Push | None) -> None:
+        """The push of this run (None: none); takes effect at the next ``set_state``."""
+        m, d = self.m, self.d
+        step1, step2 = self._functions
+        self.push = push
+        self._setup = L.Setup(
+            step1=step1, step2=step2,
+            model_address=int(m._address) if self.compiled else 0,
+            data_address=int(d._address) if self.compiled else 0,
+            floor=self.floor_geoms, grf_adr=self.grf_adr, torso=self.torso,
+            timestep=float(m.opt.timestep), push_stride=-1 if push is None else push.stride,
+            push_force=np.zeros(2) if push is None else push.force,
+            push_duration=0.0 if push is None else push.duration,
+        )
+
+    def set_state(self, qpos: Array, qvel: Array, support: int = 0, t: float = 0.0) -> None:
+        """Put the robot at ``qpos``, ``qvel`` in stance on leg ``support`` at time ``t``."""
+        d = self.d
+        mujoco.mj_resetData(self.m, d)
+        d.time = t
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        mujoco.mj_forward(self.m, d)
+        self.ctl.reset(support=support, t=t)
+        self.vi, self.vf = L.new_loop_state(t, self.push is not None)
+
+    def start(self, seed: int | None = 0) -> None:
+        """Mid-stance of the reference on the left toe (``rules.initial_state``), perturbed by
+        ``seed`` (None: exact). The log's stride 0 is therefore a partial stride."""
+        rng = None if seed is None else np.random.default_rng(seed)
+        qpos, qvel = initial_state(self.bridge, self.table, PARAMS.contact.toe_radius, rng)
+        self.set_state(qpos, qvel)
+
+    def advance(self, log: L.Log, n_stop: int, stride_stop: int) -> None:
+        """Step into ``log`` from row ``vi[N_STEPS]`` until ``n_stop`` rows are logged, the
+        stride counter reaches ``stride_stop`` or the robot falls; ``SimulationError`` on an
+        instability."""
+        if self.compiled:
+            self.ctl.ensure_event_room(2 * EVENT_ROOM)
+            L.run_compiled(self._setup, self._views, log, self.ctl.consts, self.ctl.state,
+                           self.vi, self.vf, n_stop, stride_stop, EVENT_ROOM)
+        else:
+            self._python(self._setup, self._views, log, self.ctl, self.ctl, self.vi, self.vf,
+                         n_stop, stride_stop, EVENT_ROOM)
+        if self.vi[L.UNSTABLE]:
+            n = int(self.vi[L.N_STEPS])
+            raise instability(self.d, float(log.t[n]), log.qpos[n], log.qvel[n])
+
+    def step(self) -> bool:
+        """One physics step (logged into a one-row scratch log, ``last``); False (nothing
+        stepped) once the robot has fallen."""
+        if self.fell:
+            return False
+        self.vi[L.N_STEPS] = 0
+        self.advance(self._scratch, 1, np.iinfo(np.int64).max)
+        return not self.fell
+
+    @property
+    def last(self) -> dict[str, Array]:
+        """The sample of the last ``step``."""
+        return {k: v[0] for k, v in self._scratch._asdict().items()}
+
+
+def simulate(
+    robot: str,
+    gait: str | GaitTrajectory = "consistent",
+    strides: int = 20,
+    push: Push | None = None,
+    seed: int | None = 0,
+    controller_factory: ControllerFactory | None = None,
+    progress: bool = True,
+    max_time: float | None = None,
+    compiled: bool = True,
+) -> Rollout:
+    """Run ``strides`` strides closed loop; returns the per-step log and the complete summary
+    (the run's inputs, its outcome, and ``sim.summary.rollout_summary``'s numbers).
+
+    ``compiled``: step with the compiled loop when the controller is the tracker; False forces
+    the Python loop (same results, slower). ``max_time`` (s) caps the simulated time (default
+    1.5 reference strides per stride requested, plus one)."""
+    loop = ClosedLoop(robot, gait, controller_factory, compiled)
+    loop.set_push(push)
+    loop.start(seed)
+    m, ctl = loop.m, loop.ctl
+    horizon = max_time if max_time is not None else (strides + 1) * loop.table.stride * 1.5
+    n_max = int(np.ceil(horizon / m.opt.timestep))
+    log = L.new_log(m, min(n_max, LOG_ROWS))
+    bar = tqdm(total=strides, desc=f"run robot {robot}", disable=not progress, leave=False)
+    if loop.compiled:  # compile (or load) the loop before the clock starts: no step taken
+        loop.advance(log, 0, strides)
+    wall0 = time.perf_counter()
+    while loop.vi[L.N_STEPS] < n_max and ctl.stride < strides and not loop.fell:
+        n = int(loop.vi[L.N_STEPS])
+        if n + CHUNK_STEPS > len(log.t):
+            log = L.grow_log(log, min(2 * len(log.t), n_max))
+        loop.advance(log, min(n + CHUNK_STEPS, n_max), strides)
+        if ctl.stride > bar.n:
+            bar.update(ctl.stride - bar.n)
+    wall = time.perf_counter() - wall0
+    bar.close()
+    n = int(loop.vi[L.N_STEPS])
+    arrays = {k: v[:n] for k, v in log._asdict().items()}
+    q, qd, qdd = loop.bridge.from_mujoco(
+        arrays["qpos"], arrays["qvel"], arrays["qacc"], arrays["support"]
+    )
+    arrays.update(q_paper=q, qd_paper=qd, qdd_paper=qdd)
+    summary = {
+        "robot": robot,
+        "gait": gait if isinstance(gait, str) else loop.traj.spec.name,
+        "strides_requested": strides,
+        "strides_completed": int(ctl.stride),
+        "fell": loop.fell,
+        "fall_reason": loop.reason,
+        "sim_steps": n,
+        "sim_wall_time_s": wall,
+        "compiled_loop": loop.compiled,
+        "events": list(getattr(ctl, "events", [])),
+    }
+    ro = Rollout(robot, arrays, summary)
+    ro.summary.update(rollout_summary(ro))
+    return ro
