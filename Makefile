@@ -2,7 +2,6 @@
 PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
-export MUJOCO_GL ?= egl
 
 .PHONY: run test lint bench clean
 

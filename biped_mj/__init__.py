@@ -1,9 +1,22 @@
 """biped_mj: two planar 9-link running bipeds (rotary and prismatic knees) in MuJoCo.
 
-Importing the package selects MuJoCo's offscreen EGL backend (``MUJOCO_GL=egl``) unless the
-environment already chose one: it must be set before mujoco is first imported.
+Importing the package chooses MuJoCo's rendering backend in one place, and only where the user
+has not: ``MUJOCO_GL=egl`` (offscreen, Mesa renders on the CPU) on a Linux machine without a
+display (no ``DISPLAY``, no ``WAYLAND_DISPLAY``); elsewhere MuJoCo's own default (GLFW, which
+the interactive viewer needs, and the only choice on macOS). It must happen before mujoco is
+first imported, so every module that renders is a submodule of this package.
 """
 
 import os
+import sys
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+__version__ = "0.1.0"  # keep equal to pyproject.toml's version (tests/test_layout.py)
+
+
+def _choose_gl_backend() -> None:
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if sys.platform.startswith("linux") and headless:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+_choose_gl_backend()

@@ -7,11 +7,9 @@ cross-checks exercise every term; the physics does not care whether a state is a
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
-
 from collections.abc import Callable
+
+import biped_mj  # noqa: F401  (chooses MUJOCO_GL, where the user has not, before mujoco loads)
 
 import mujoco
 import numpy as np

@@ -1,7 +1,8 @@
 """Offscreen video of a closed-loop run: the MJCF robot from its tracking side camera.
 
-Rendering goes through EGL (``MUJOCO_GL=egl``, set here before mujoco is imported; Mesa's EGL
-renders on the CPU where there is no GPU). The picture is the model's own: camera ``side``
+Rendering is offscreen, through the backend ``MUJOCO_GL`` names (``biped_mj/__init__.py`` picks
+EGL on a headless Linux machine where the user has not chosen one; Mesa's EGL renders on the
+CPU where there is no GPU). The picture is the model's own: camera ``side``
 (``mode="trackcom"``: it follows the robot's centre of mass at a fixed offset, 4 m to the side,
 so the robot stays in frame and the floor scrolls past), and the checker floor (material
 ``grid``), whose squares are 0.5 m on a side (measured from a top-down render), so at the
@@ -24,9 +25,6 @@ or absent.
 from __future__ import annotations
 
 import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
-
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
