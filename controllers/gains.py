@@ -28,12 +28,14 @@ class TrackerGains:
     early_extrapolate: bool = False  # stance time below 0 for an early touchdown
     late_fade: float = 0.0  # s, fade of the landing accelerations after a late touchdown (0: step)
     touchdown_force: float = 30.0  # N, normal force on the swing toe that marks touchdown
+    touchdown_after: float = 0.25  # fraction of the flight before a touchdown is looked for
     pinned_force: float = 5.0  # N, normal force below which the support toe counts as free
     tap_touchdown: bool = False  # past the nominal touchdown, any swing-toe force is touchdown
     toe_servo: bool = False  # in flight, servo the swing toe's height to the reference's
     servo_from: float = 0.3  # fraction of the flight where the servo starts to fade in
     servo_to: float = 0.6  # fraction of the flight where it is fully in
     press: bool = False  # early in stance, press an unloaded support toe onto the floor
+    press_window: float = 0.5  # fraction of the stance within which the press acts
     servo_omega: float | None = None  # rad/s, the toe height's error bandwidth; None: omega
 
     def __post_init__(self) -> None:

@@ -71,6 +71,8 @@ class TrackerConsts(NamedTuple):
     late_reach_speed: float
     late_fade: float
     touchdown_force: float
+    touchdown_after: float
+    press_window: float
     pinned_force: float
     early_extrapolate: bool
     h_ref: Array  # (n,): reference swing-toe (sphere centre) height above the floor, m
@@ -306,7 +308,7 @@ def _reference(
                 hd_r = (c.hd_ref[i] + f * (c.hd_ref[i + 1] - c.hd_ref[i])) * rate
             _height_servo(c, st, ref, ref_d, ref_dd, st.sf[_TOE_H] - h_r,
                           st.sf[_TOE_HD] - hd_r, c.toe_jac, c.reach_dir, servo)
-    if (c.press and st.si[_KEY] == JOINTS and tau < 0.5 * c.stance
+    if (c.press and st.si[_KEY] == JOINTS and tau < c.press_window * c.stance
             and st.si[_STRIDE] > 0):
         # a landing toe that carries no load yet: on down at the reach speed from the
         # touchdown on, with the toe servo's stiffness, until the floor takes the load
@@ -354,7 +356,7 @@ def control_k(
             _liftoff(c, st, t, q, st.qd_free)
     if si[_PHASE] == FLIGHT:
         sf[_TAU], sf[_TAU_RATE] = max(c.stance + (t - sf[_T_LIFTOFF]), c.stance), 1.0
-        late_enough = t - sf[_T_LIFTOFF] > 0.25 * (c.stride - c.stance)
+        late_enough = t - sf[_T_LIFTOFF] > c.touchdown_after * (c.stride - c.stance)
         # the swing toe's (sphere centre's) height above the floor and its rate: the touch
         # test here, the toe-height servo in the reference
         _, dy, _, dvy = point_rel(c.dyn.toe_w_terms, q, st.qd_free, True)
