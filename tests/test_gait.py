@@ -306,3 +306,82 @@ def test_knee_that_would_bend_backwards_is_rejected(tmp_path: Path, paper_json: 
 
     with pytest.raises(ValueError, match="knee would bend backwards"):
         load_gait(_write(tmp_path, _bad(paper_json, raise_ankle)), "I")
+
+
+# ------------------------------------------------------- timing fields against breakpoints
+def _edited(tmp_path: Path, gait: str, robot: str, **fields: float) -> str:
+    from biped_mj.gait.spec import gait_path
+
+    d = json.loads(gait_path(gait, robot).read_text())
+    d.update(fields)
+    return _write(tmp_path, d)
+
+
+@pytest.mark.parametrize("gait, robot", [("paper", "I"), ("consistent", "I"),
+                                         ("consistent", "II")])
+def test_builtin_gaits_imply_their_own_speed(gait: str, robot: str) -> None:
+    # Every x channel's breakpoints joined across the cycle wrap imply the file's 2.0 m/s.
+    # Bound: 5 standard errors of the estimate (what check_timing allows); measured at most
+    # 2.1 (the paper gait's leg-A ankle, sparse 17 ms breakpoints at a sharp deceleration).
+    spec = load_gait(gait, robot)
+    for c in gait_mod.POINT_CHANNELS:
+        v, se = gait_mod.implied_speed(spec.channels[c]["t_s"], spec.channels[c]["x_m"],
+                                       spec.cycle_s)
+        assert abs(v - spec.speed_mps) <= gait_mod.SPEED_SIGMAS * se + 1e-12, (c, v, se)
+
+
+@pytest.mark.parametrize("gait, robot", [("paper", "I"), ("consistent", "I"),
+                                         ("consistent", "II")])
+@pytest.mark.parametrize("speed", [2.5, 2.005])
+def test_speed_that_disagrees_with_the_breakpoints_is_rejected(
+    tmp_path: Path, gait: str, robot: str, speed: float,
+) -> None:
+    # The breakpoints advance 1.868 m per 0.934 s cycle, i.e. 2 m/s. An edited speed_mps
+    # used to be accepted: 2.5 m/s on the consistent gait splined x - 2.5 t, which jumps
+    # 0.47 m across the cycle wrap and gave 349,684 J per stride. 0.005 m/s off (a quarter of
+    # a percent) still took that gait from 466 J to 3956 J, so it must fail too.
+    with pytest.raises(ValueError) as e:
+        load_gait(_edited(tmp_path, gait, robot, speed_mps=speed), robot)
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert f"speed_mps = {speed!r} disagrees with the breakpoints" in msg
+    assert "2.0000 m/s" in msg and "stride length of 0.9340 m" in msg
+
+
+@pytest.mark.parametrize("speed", [-2.0, 0.0])
+def test_non_positive_speed_is_rejected_with_what_the_breakpoints_imply(
+    tmp_path: Path, speed: float
+) -> None:
+    with pytest.raises(ValueError, match=rf"speed_mps = {speed!r} must be > 0; the hip "
+                                         r"breakpoints advance 1\.8680 m per cycle") as e:
+        load_gait(_edited(tmp_path, "paper", "I", speed_mps=speed), "I")
+    assert "2.0000 m/s" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        # a longer stride: each ankle, nearly still at its touchdown, would have to jump 52 mm
+        # across the wrap (2 m/s x 0.96 s cycle - the 1.868 m its breakpoints advance)
+        ({"stance_s": 0.28}, "speed_mps = 2.0 disagrees with the breakpoints"),
+        # the same stride, stance and flight traded: the toes leave the ground at 0.267 s
+        ({"stance_s": 0.3, "flight_s": 0.167}, "stance_s = 0.3 disagrees with the breakpoints"),
+        ({"stance_s": 0.2, "flight_s": 0.267}, "stance_s = 0.2 disagrees with the breakpoints"),
+    ],
+    ids=["longer-stride", "longer-stance", "shorter-stance"],
+)
+@pytest.mark.parametrize("gait, robot", [("paper", "I"), ("consistent", "II")])
+def test_stance_and_flight_that_disagree_with_the_breakpoints_are_rejected(
+    tmp_path: Path, gait: str, robot: str, fields: dict, message: str
+) -> None:
+    with pytest.raises(ValueError, match=message) as e:
+        load_gait(_edited(tmp_path, gait, robot, **fields), robot)
+    assert "\n" not in str(e.value)
+
+
+def test_in_memory_gait_with_a_wrong_speed_fails_validation() -> None:
+    # GaitTrajectory(check=True) validates a GaitSpec built in memory the same way
+    spec = load_gait("paper", "I")
+    spec.speed_mps = 2.5
+    with pytest.raises(ValueError, match="speed_mps = 2.5 disagrees"):
+        GaitTrajectory(spec, "I")

@@ -25,10 +25,19 @@ Gait file format (JSON, ``"format": "biped_mj-gait"``, ``"version": 1``)::
 Other top-level fields (for example an optimiser's ``cost`` and ``bounds``) are kept as they are
 (``GaitSpec.extra``) and reported beside the gait's energies.
 
+Timing (``check_timing``): ``stance_s``, ``flight_s`` and ``speed_mps`` must be > 0, and
+``speed_mps`` must be the speed the breakpoints advance at. x channels are splined as
+x - speed t, periodic of T_cycle = 2 (stance_s + flight_s), so speed and T_cycle are what
+join each x channel's last breakpoint to its first one of the next cycle (x(t0 + T_cycle) =
+x(t0) + speed T_cycle); the hip's and each ankle's breakpoints imply the speed that joins them
+smoothly (``implied_speed``), and ``speed_mps`` must match it. Stride length is that speed
+times T_stride. ``trajectory.validate`` adds that each toe is on the ground exactly in its
+stance (stance_s against the breakpoints).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -49,6 +58,17 @@ GAIT_DIR = Path(__file__).resolve().parent / "builtin"
 POINT_CHANNELS = ("hip", "ankle_1", "ankle_6")  # (x_m, y_m) channels
 ANGLE_CHANNELS = ("foot_1", "foot_6", "torso")  # q_rad channels
 CHANNELS = POINT_CHANNELS + ANGLE_CHANNELS
+# ``speed_mps`` must match the speed the x breakpoints imply (``implied_speed``) within
+# SPEED_SIGMAS standard errors of that estimate (and SPEED_RTOL of it, for breakpoints a cubic
+# fits exactly). The tolerance has to be this tight: on the 1 ms consistent gait a speed
+# 0.005 m/s off makes x - speed t jump 5 mm across the cycle wrap in 1 ms, and the inverse
+# dynamics' energy per stride goes from 466 J to 3956 J (2.5 m/s: 349,684 J). Measured on the
+# shipped gaits: the estimate is within 2.1 standard errors of 2.0 m/s on every channel (the
+# worst, the paper gait's leg-A ankle decelerating sharply before touchdown with 17 ms
+# breakpoints: 0.004 m/s off, standard error 0.0019 m/s; the consistent gaits' estimates are
+# within 4e-7 m/s, standard errors 7e-8 to 2e-6 m/s).
+SPEED_SIGMAS = 5.0
+SPEED_RTOL = 1e-6
 
 
 # --------------------------------------------------------------------------- the file format
@@ -66,6 +86,8 @@ class GaitSpec:
     sources: list[str] = field(default_factory=list)
     robot: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)  # other top-level fields, kept as is
+    # the file it was read from (``trajectory.load_gait``); not part of the format
+    source: str | None = field(default=None, compare=False)
 
     @property
     def stride_s(self) -> float:
@@ -103,6 +125,17 @@ _KNOWN_FIELDS = (
 )
 
 
+def canonical_json(spec: GaitSpec) -> str:
+    """The gait's canonical JSON text: ``to_json`` dumped with sorted keys (no indentation)."""
+    return json.dumps(spec.to_json(), sort_keys=True)
+
+
+def gait_sha256(spec: GaitSpec) -> str:
+    """SHA-256 (hex) of ``canonical_json(spec)``: the same for every file of the same gait
+    whatever its layout, so a run's summary can be matched to its gait."""
+    return hashlib.sha256(canonical_json(spec).encode()).hexdigest()
+
+
 def value_keys(channel: str) -> tuple[str, ...]:
     return ("x_m", "y_m") if channel in POINT_CHANNELS else ("q_rad",)
 
@@ -116,6 +149,67 @@ def _number(d: dict[str, Any], key: str, where: str, positive: bool = True) -> f
     if positive and v <= 0:
         raise ValueError(f"{where}: {key} = {v!r} must be > 0")
     return float(v)
+
+
+def implied_speed(t: Array, x: Array, cycle: float) -> tuple[float, float]:
+    """(m/s, m/s): the forward speed that one channel's x breakpoints ``(t, x)`` imply, and
+    the standard error of that estimate.
+
+    A channel is splined as x - speed t, periodic of ``cycle``, so its x at t0 + cycle is
+    x(t0) + speed cycle: the speed is what joins the last breakpoint to the first one of the
+    next cycle, and the breakpoints imply the speed that joins them smoothly. Estimated by
+    least squares: a cubic through the last four breakpoints of the cycle and the first four of
+    the next one, (t_i + cycle, x_i + v cycle), with v a fifth unknown (fewer points and a
+    lower degree for a channel of fewer than 8 breakpoints). v is the channel's advance per
+    cycle over the cycle time; times a stride time, its stride length.
+    """
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    k = min(4, len(t) // 2)
+    degree = min(3, 2 * k - 3)
+    tt = np.concatenate([t[-k:], t[:k] + cycle]) - (t[0] + cycle)
+    scale = max(float(np.abs(tt).max()), 1e-12)  # s: conditioning only
+    a = np.zeros((2 * k, degree + 2))
+    for j in range(degree + 1):
+        a[:, j] = (tt / scale) ** j
+    a[k:, -1] = -cycle  # poly(t_i + cycle) - v cycle = x_i on the next cycle's side
+    b = np.concatenate([x[-k:], x[:k]])
+    sol = np.linalg.lstsq(a, b, rcond=None)[0]
+    r = b - a @ sol
+    var = float(r @ r) / (len(b) - a.shape[1]) * np.linalg.pinv(a.T @ a)[-1, -1]
+    return float(sol[-1]), math.sqrt(max(var, 0.0))
+
+
+def check_timing(spec: GaitSpec, where: str = "gait") -> None:
+    """The timing fields against the breakpoints: durations and speed positive, and
+    ``speed_mps`` the speed at which the hip and each ankle advance (``implied_speed``, within
+    ``SPEED_SIGMAS`` of its standard error). One-line ``ValueError`` naming the field, its
+    value and what the breakpoints imply."""
+    for key in ("stance_s", "flight_s"):
+        v = getattr(spec, key)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{where}: {key} = {v!r} must be > 0")
+    cycle, stride = spec.cycle_s, spec.stride_s
+    speed = spec.speed_mps
+    implied = {c: implied_speed(spec.channels[c]["t_s"], spec.channels[c]["x_m"], cycle)
+               for c in POINT_CHANNELS}
+
+    def says(c: str) -> str:
+        v = implied[c][0]
+        return (f"the {c} breakpoints advance {v * cycle:.4f} m per cycle of {cycle:.4f} s "
+                f"(2 (stance_s + flight_s)), i.e. {v:.4f} m/s, a stride length of "
+                f"{v * stride:.4f} m")
+
+    if not (math.isfinite(speed) and speed > 0):
+        raise ValueError(f"{where}: speed_mps = {speed!r} must be > 0; {says('hip')}")
+    for c in POINT_CHANNELS:
+        v, se = implied[c]
+        tol = max(SPEED_SIGMAS * se, SPEED_RTOL * abs(v))
+        if not abs(speed - v) <= tol:
+            raise ValueError(
+                f"{where}: speed_mps = {speed!r} disagrees with the breakpoints: {says(c)}; "
+                f"allowed: within {tol:.2g} m/s of that ({SPEED_SIGMAS:g} standard errors "
+                "of the estimate), or stance_s, flight_s and breakpoints that match"
+            )
 
 
 def spec_from_json(data: Any, where: str = "gait") -> GaitSpec:
@@ -176,16 +270,18 @@ def spec_from_json(data: Any, where: str = "gait") -> GaitSpec:
                 f"({t[i]!r} then {t[i + 1]!r})"
             )
         if t[0] < 0 or t[-1] >= cycle:
-            bad = t[0] if t[0] < 0 else t[-1]
+            bad = float(t[0] if t[0] < 0 else t[-1])
             raise ValueError(
                 f"{where}: {c}.t_s value {bad!r} is outside [0, {cycle!r}) (one cycle)"
             )
         channels[c] = entry
-    return GaitSpec(
+    spec = GaitSpec(
         name=str(data["name"]), speed_mps=speed, stance_s=stance, flight_s=flight,
         channels=channels, description=str(data.get("description", "")), sources=sources,
         robot=robot, extra={k: v for k, v in data.items() if k not in _KNOWN_FIELDS},
     )
+    check_timing(spec, where)
+    return spec
 
 
 def save_gait(spec: GaitSpec, path: str | os.PathLike[str]) -> Path:

@@ -40,7 +40,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from biped_mj.gait.spec import CHANNELS, GaitSpec, gait_path, spec_from_json, value_keys
+from biped_mj.gait.spec import (
+    CHANNELS,
+    GaitSpec,
+    check_timing,
+    gait_path,
+    spec_from_json,
+    value_keys,
+)
 from biped_mj.params import PARAMS, Params, check_robot
 from biped_mj.robot.model import N_COORD, col
 
@@ -48,6 +55,14 @@ Array = NDArray[np.float64]
 
 _REACH_TOL = 1e-9  # m: a leg closer than this to straight is treated as out of reach (singular)
 _CHECK_DT = 1e-3  # s: validation grid over the cycle (plus every breakpoint)
+# The stance and flight fields against the breakpoints: a toe within TOE_GROUND_TOL of the
+# ground is on it. Each leg's toe must be on the ground throughout its stance and off it from
+# TOE_LIFT_MAX after the stance ends until TOE_LIFT_MAX before its next touchdown. The shipped
+# gaits keep the stance toe within 0.03 mm of the ground and, as their toes leave and meet the
+# ground tangentially, within 1 mm for up to 26 ms before touchdown and 24 ms after toe-off.
+TOE_GROUND_TOL = 1e-3  # m
+TOE_LIFT_MAX = 0.04  # s
+_CONTACT_DT = 1e-4  # s: grid of the contact check
 
 
 def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpec:
@@ -73,16 +88,20 @@ def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpe
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"gait file {str(path)!r} is not valid JSON: {e}") from None
     spec = spec_from_json(data, where=f"gait file {str(path)!r}")
+    spec.source = str(path)
     validate(spec, robot, params, where=f"gait file {str(path)!r}")
     return spec
 
 
 def validate(spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "gait") -> None:
-    """Check that ``robot`` can follow ``spec``: designed for it, legs reachable, knees human.
+    """Check that ``robot`` can follow ``spec``: designed for it, legs reachable, knees human,
+    and the timing fields the breakpoints' (``spec.check_timing``; each toe on the ground
+    exactly in its stance, ``check_contact_timing``).
 
     Checked on a 1 ms grid over the cycle plus every breakpoint.
     """
     check_robot(robot)
+    check_timing(spec, where)
     if spec.robot is not None and spec.robot != robot:
         raise ValueError(
             f"{where}: designed for Robot {spec.robot}, not Robot {robot}; "
@@ -132,6 +151,57 @@ def validate(spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "
                     f"is outside Robot II's telescopic leg; allowed: "
                     f"[l2 + l3 - slide_max, l2 + l3] = [{lo:.4f}, {hi:.4f}] m"
                 )
+    check_contact_timing(traj, where)
+
+
+def check_contact_timing(traj: GaitTrajectory, where: str = "gait") -> None:
+    """``stance_s`` and ``flight_s`` against the breakpoints: each leg's toe (ankle - l1 u(q_foot))
+    within ``TOE_GROUND_TOL`` of the ground throughout its stance (leg A from t = 0, leg B from
+    T_stride, each for stance_s), and above it from ``TOE_LIFT_MAX`` after the stance's end
+    until ``TOE_LIFT_MAX`` before the next touchdown. One-line ``ValueError`` naming the field,
+    its value, and where the breakpoints put the toe on the ground."""
+    spec = traj.spec
+    l1 = traj.params.body.foot.l
+    stance, cycle = spec.stance_s, spec.cycle_s
+    tau = np.arange(-0.5 * cycle, 0.5 * cycle, _CONTACT_DT)  # s, from the leg's touchdown
+    for leg, (ankle, foot, td) in enumerate(
+        (("ankle_1", "foot_1", 0.0), ("ankle_6", "foot_6", spec.stride_s))
+    ):
+        name = f"leg {'AB'[leg]}'s toe ({ankle}, {foot})"
+        a, _, _ = traj.channel(ankle, td + tau)
+        q, _, _ = traj.channel(foot, td + tau)
+        height = a[:, 1] - l1 * np.cos(q[:, 0])  # m, toe height
+        on = np.abs(height) <= TOE_GROUND_TOL
+        i = lo = hi = int(np.searchsorted(tau, 0.5 * stance))
+        while lo > 0 and on[lo - 1]:
+            lo -= 1
+        while hi < len(on) - 1 and on[hi + 1]:
+            hi += 1
+        if not on[i]:
+            lo, hi = i, i - 1  # off the ground at mid-stance: no interval
+        span = (f"the breakpoints put it on the ground (within {TOE_GROUND_TOL * 1e3:.0f} mm) "
+                f"over [{td + tau[lo]:.4f}, {td + tau[hi]:.4f}] s" if hi >= lo
+                else "the breakpoints have it off the ground at mid-stance")
+        in_stance = (tau >= 0.0) & (tau <= stance)
+        off = in_stance & ~on
+        if off.any():
+            j = int(np.argmax(np.where(off, np.abs(height), -1.0)))
+            raise ValueError(
+                f"{where}: stance_s = {stance!r} disagrees with the breakpoints: {name} is "
+                f"{height[j] * 1e3:.1f} mm from the ground at t = {td + tau[j]:.4f} s, inside "
+                f"its stance [{td:.4f}, {td + stance:.4f}] s; {span}"
+            )
+        away = (tau > stance + TOE_LIFT_MAX) | (tau < -TOE_LIFT_MAX)  # tau spans one cycle
+        lingers = away & on
+        if lingers.any():
+            j = int(np.flatnonzero(lingers)[0])
+            field = "stance_s" if tau[j] > 0 else "flight_s"
+            value = stance if field == "stance_s" else spec.flight_s
+            raise ValueError(
+                f"{where}: {field} = {value!r} disagrees with the breakpoints: {name} is on "
+                f"the ground at t = {td + tau[j]:.4f} s, outside its stance [{td:.4f}, "
+                f"{td + stance:.4f}] s by more than {TOE_LIFT_MAX * 1e3:.0f} ms; {span}"
+            )
 
 
 # ------------------------------------------------------------------------ derivative jets
