@@ -17,7 +17,7 @@ import pytest
 from numpy.typing import NDArray
 
 from biped_mj.params import PARAMS, ROBOTS
-from biped_mj.robot.mjcf import robot_xml
+from biped_mj.robot.mjcf import scene_model
 from biped_mj.robot.model import N_COORD, Biped, col
 from biped_mj.robot.pinned import pinned_model
 
@@ -69,9 +69,10 @@ def random_states(
 
 
 def free_model(robot: str, constraints: bool = False) -> mujoco.MjModel:
-    """The compiled MJCF robot; by default with constraints (joint limits, contacts) disabled,
-    so ``mj_inverse`` at a random state gives the smooth dynamics only."""
-    m = mujoco.MjModel.from_xml_string(robot_xml(robot))
+    """The compiled MJCF robot in its scene (on the floor); by default with constraints (joint
+    limits, contacts) disabled, so ``mj_inverse`` at a random state gives the smooth dynamics
+    only."""
+    m = scene_model(robot)
     if not constraints:
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     return m

@@ -22,7 +22,15 @@ from biped_mj.app.bench import bench_inverse_dynamics_case, format_rows
 from biped_mj.params import PARAMS
 from biped_mj.robot.bridge import MJ_JOINT_NAMES, Bridge
 from biped_mj.robot.info import LINK_BODIES, link_body_ids
-from biped_mj.robot.mjcf import mjcf_path, robot_xml
+from biped_mj.robot.mjcf import (
+    HOME_KEY,
+    mjcf_path,
+    robot_xml,
+    scene_model,
+    scene_path,
+    scene_xml,
+    standing_height,
+)
 from biped_mj.robot.model import JOINT_NAMES, Biped
 from biped_mj.robot.pinned import (
     PINNED_BODIES,
@@ -50,11 +58,66 @@ def _joint(m: mujoco.MjModel, name: str) -> int:
 
 
 # ------------------------------------------------------------------ the MJCF carries Table 1
+def _arrays(m: mujoco.MjModel) -> dict[str, np.ndarray]:
+    """Every array of a compiled model, by attribute name."""
+    out = {}
+    for name in dir(m):
+        if not name.startswith("_"):
+            value = getattr(m, name)
+            if isinstance(value, np.ndarray):
+                out[name] = value
+    return out
+
+
 def test_committed_mjcf_is_generated_output(robot: str) -> None:
-    """mjcf/*.xml equal ``mjcf.robot_xml`` (run ``biped-mj mjcf`` after changing params)."""
+    """mjcf/robot_*.xml and mjcf/scene_robot_*.xml equal the generator's strings (run
+    ``biped-mj mjcf`` after changing params); the robot file loads on its own (no floor); the
+    scene file, whose include MuJoCo resolves from its folder, compiles to exactly the model the
+    package builds from strings (``scene_model``, in-memory include): every array equal."""
     assert mjcf_path(robot).read_text() == robot_xml(robot)
-    m = mujoco.MjModel.from_xml_path(str(mjcf_path(robot)))  # loads on its own
-    assert m.nq == m.nv == 11 and m.nu == 8
+    assert scene_path(robot).read_text() == scene_xml(robot)
+    alone = mujoco.MjModel.from_xml_path(str(mjcf_path(robot)))
+    assert alone.nq == alone.nv == 11 and alone.nu == 8
+    assert mujoco.mj_name2id(alone, mujoco.mjtObj.mjOBJ_GEOM, "floor") == -1
+    from_file = _arrays(mujoco.MjModel.from_xml_path(str(scene_path(robot))))
+    from_string = _arrays(scene_model(robot))
+    assert from_file.keys() == from_string.keys()
+    for name, value in from_file.items():
+        assert np.array_equal(value, from_string[name], equal_nan=True), name
+    assert mujoco.mj_name2id(scene_model(robot), mujoco.mjtObj.mjOBJ_GEOM, "floor") >= 0
+
+
+def test_qpos0_stands_on_the_floor(robot: str) -> None:
+    """qpos0 (what ``mj_resetData`` and a bare load give) is the ``home`` keyframe: standing
+    straight, both toe spheres resting on the floor (bottom at z = 0) and the hip, qpos[1], at
+    the standing height in world z. 1e-12 m: the toe height is a sum of four ~0.1-1 m lengths,
+    exact but for rounding (~1e-16 m); a toe 1.1 m under the floor (the old qpos0) fails."""
+    m = scene_model(robot)
+    key = m.key(HOME_KEY).id
+    assert np.array_equal(m.key_qpos[key], m.qpos0)
+    assert np.array_equal(m.qpos0, [0.0, standing_height(), *[0.0] * 9])
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    r = PARAMS.contact.toe_radius
+    for side in ("l", "r"):
+        toe = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"toe_{side}")
+        assert d.geom_xpos[toe, 2] - r == pytest.approx(0.0, abs=1e-12)
+    assert d.xpos[_body(m, "torso"), 2] == d.qpos[1] == standing_height()
+    assert standing_height() == pytest.approx(
+        PARAMS.body.leg_length + PARAMS.body.foot.l + r, abs=1e-9  # 10 digits written
+    )
+
+
+def test_hip_height_is_qpos1_exactly(robot: str) -> None:
+    """The rootz slide's ``ref`` (= the torso body's height) cancels exactly: at random hip
+    heights of a run (0.6-2 m) the torso's world z equals qpos[1] bit for bit, so the
+    kinematics are those of the former model whose torso sat at the origin."""
+    m = scene_model(robot)
+    d = mujoco.MjData(m)
+    for z in np.random.default_rng(7).uniform(0.6, 2.0, 200):
+        d.qpos[1] = z
+        mujoco.mj_kinematics(m, d)
+        assert d.xpos[_body(m, "torso"), 2] == z
 
 
 def test_bodies_carry_table_1(robot: str) -> None:

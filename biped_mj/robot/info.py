@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from biped_mj.params import PARAMS, ROBOTS, Params, check_robot
-from biped_mj.robot.mjcf import mjcf_path, robot_xml
+from biped_mj.robot.mjcf import robot_file, robot_xml, scene_file
 from biped_mj.robot.pinned import PINNED_JOINTS
 
 # MuJoCo body of paper links 1..9 when the left (0) or the right (1) leg supports
@@ -56,7 +56,8 @@ def describe_model(robot: str, params: Params = PARAMS) -> str:
     m = mujoco.MjModel.from_xml_string(robot_xml(robot, params))
     kind = "rotary knees" if robot == "I" else "prismatic telescopic knees"
     out = [
-        f"Robot {robot} ({kind}): mjcf/{mjcf_path(robot).name}",
+        f"Robot {robot} ({kind}): mjcf/{robot_file(robot)} (on the floor: "
+        f"mjcf/{scene_file(robot)})",
         f"  nq {m.nq}, nv {m.nv}, actuators {m.nu}, sensors {m.nsensor}, "
         f"timestep {m.opt.timestep:g} s, gravity {-m.opt.gravity[2]:g} m/s^2",
         "",

@@ -1,7 +1,19 @@
-"""MJCF of both robots, generated from the parameter table (``biped_mj.params``).
+"""MJCF of both robots and their scenes, generated from the parameter table (``biped_mj.params``).
 
-The committed files ``mjcf/robot_i.xml`` and ``mjcf/robot_ii.xml`` are this module's output
-(``biped-mj mjcf`` rewrites them; a test checks they are current), so Table 1 lives in one place.
+Files, after MuJoCo Menagerie's layout (the committed ``mjcf/*.xml`` are this module's output;
+``biped-mj mjcf`` rewrites them and a test checks they are current):
+
+- ``robot_i.xml``, ``robot_ii.xml`` (``robot_xml``): the robot alone: compiler, physics options,
+  defaults, its materials, the body tree, actuators, sensors and the ``home`` keyframe. No floor
+  and no light: loaded alone it falls forever, as a Menagerie robot file does.
+- ``scene_robot_i.xml``, ``scene_robot_ii.xml`` (``scene_xml``): ``<include file="robot_i.xml"/>``
+  plus the world: floor plane, light, skybox, fixed side camera, visual settings (offscreen
+  buffer, headlight). ``python -m mujoco.viewer --mjcf mjcf/scene_robot_i.xml`` shows the robot
+  standing.
+
+The package never reads these files: ``scene_model`` compiles the scene string with the robot
+string as an in-memory asset (``MjModel.from_xml_string(scene, assets)``), so an installed
+wheel needs no repository tree. Both routes give the same model (a test checks).
 
 Frames (docs/design.md, section 3): world x forward, z up; paper y = world z. The root is the torso
 with a planar joint (slide x, slide z, hinge y), its origin at the hip. Every hinge turns about
@@ -9,6 +21,17 @@ with a planar joint (slide x, slide z, hinge y), its origin at the hip. Every hi
 angle is minus the sum of the hinge angles from the root. Leg and arm bodies have their origin
 at their upper joint and extend along -z. Robot II's knee is a slide along the leg: the shank
 slides up the thigh by q (m), positive shortening the leg.
+
+qpos0 stands: the torso body sits at the standing hip height h = l_shank + l_thigh + l_foot +
+toe radius (1.112 m) and the ``rootz`` slide has ``ref="h"``, so with every joint at zero the
+toes rest on the floor (sphere bottoms at z = 0) and ``qpos[1]`` is still the hip height in world
+z (MuJoCo places a slide at ``pos + axis (qpos - ref)``; for hip heights within [h/2, 2h] that
+difference and sum are exact in floating point, so the kinematics are bit for bit those of a
+torso at the origin). The ``home`` keyframe equals qpos0.
+
+Sensors ``grf_l``, ``grf_r``: the net force of the world body's geoms (in a scene: the floor, the
+only world geom the toes collide with) on each toe sphere, world frame, N; ``body1="world"``
+keeps the robot file compilable alone.
 
 Inertia: Table 1 gives I about the plane normal, which is MuJoCo's y axis. The other two axes
 only matter out of plane, where the planar joints allow no motion; they are set to I (x) and
@@ -20,20 +43,51 @@ from __future__ import annotations
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from biped_mj.io import atomic_write_text
-from biped_mj.params import PARAMS, Params, check_robot
+import mujoco
 
-MJCF_DIR = Path(__file__).resolve().parents[2] / "mjcf"
+from biped_mj.io import atomic_write_text
+from biped_mj.params import PARAMS, ROBOTS, Params, check_robot
+
+# The repository's mjcf/ folder (only meaningful in a source checkout; nothing at run time
+# reads it: see ``scene_model``).
+REPO_ROOT = Path(__file__).resolve().parents[2]
+MJCF_DIR = REPO_ROOT / "mjcf"
 SIDES = ("l", "r")
+HOME_KEY = "home"  # keyframe name, equal to qpos0: standing straight on both toes
+
+
+def robot_file(robot: str) -> str:
+    """File name of ``robot``'s MJCF (``robot_i.xml`` or ``robot_ii.xml``)."""
+    return f"robot_{check_robot(robot).lower()}.xml"
+
+
+def scene_file(robot: str) -> str:
+    """File name of ``robot``'s scene (``scene_robot_i.xml`` or ``scene_robot_ii.xml``)."""
+    return f"scene_{robot_file(robot)}"
 
 
 def mjcf_path(robot: str) -> Path:
-    """Path of the committed MJCF file of ``robot``."""
-    return MJCF_DIR / f"robot_{check_robot(robot).lower()}.xml"
+    """Path of the committed robot MJCF of ``robot`` in a source checkout."""
+    return MJCF_DIR / robot_file(robot)
+
+
+def scene_path(robot: str) -> Path:
+    """Path of the committed scene MJCF of ``robot`` in a source checkout."""
+    return MJCF_DIR / scene_file(robot)
+
+
 
 
 def _f(x: float) -> str:
     return f"{x:.10g}"
+
+
+def standing_height(params: Params = PARAMS) -> float:
+    """m: hip height (world z) with every joint at zero and the toe spheres on the floor
+    (shank + thigh + foot + toe radius), as the MJCF writes it (``_f``, 10 significant digits):
+    the torso's height, ``rootz``'s ref and qpos0[1]."""
+    b = params.body
+    return float(_f(b.leg_length + b.foot.l + params.contact.toe_radius))
 
 
 def _inertial(pos_z: float, mass: float, inertia: float) -> str:
@@ -44,11 +98,11 @@ def _inertial(pos_z: float, mass: float, inertia: float) -> str:
 
 
 def robot_xml(robot: str, params: Params = PARAMS) -> str:
-    """The MJCF document of ``robot`` ("I" or "II") as a string."""
+    """The MJCF document of ``robot`` ("I" or "II") alone (no floor), as a string."""
     check_robot(robot)
     b, rng, act, con = params.body, params.ranges, params.actuation, params.contact
     f, s, t, tor, arm = b.foot, b.shank, b.thigh, b.torso, b.arm
-    standing = b.leg_length + f.l + con.toe_radius  # m, hip height with every angle zero
+    standing = standing_height(params)  # m, hip height with every angle zero
     head_r = 0.11  # m, visual/collision head sphere
     trunk_top = b.torso_with_head - 2 * head_r
 
@@ -113,7 +167,7 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
         for side in SIDES
     )
     sensors = "\n".join(
-        f'    <contact name="grf_{side}" geom1="floor" geom2="toe_{side}" data="force" '
+        f'    <contact name="grf_{side}" body1="world" geom2="toe_{side}" data="force" '
         f'reduce="netforce"/>'
         for side in SIDES
     )
@@ -137,24 +191,15 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
     )
     return f"""<!-- {name}: planar 9-link running biped with {description}.
      Generated by biped_mj.robot.mjcf from biped_mj/params.py (paper Table 1); do not edit by hand:
-     run `biped-mj mjcf` to regenerate. Units: m, kg, s, rad, N. -->
+     run `biped-mj mjcf` to regenerate. Units: m, kg, s, rad, N. The robot alone, without a
+     floor: load {scene_file(robot)} (floor, light) to see it stand. qpos0 = keyframe "home":
+     standing straight on both toes. -->
 <mujoco model={quoteattr(name)}>
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{_f(con.timestep)}" cone="elliptic" impratio="{_f(con.impratio)}"
           integrator="implicitfast"/>
-  <visual>
-    <global offwidth="1280" offheight="720"/>
-    <quality shadowsize="0" offsamples="0"/>
-    <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
-  </visual>
-  <statistic center="0 0 0.9" extent="2"/>
 
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.70 0.90" rgb2="0.95 0.97 1"
-             width="256" height="256"/>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.84 0.86" rgb2="0.62 0.64 0.68"
-             width="512" height="512" mark="edge" markrgb="0.2 0.2 0.2"/>
-    <material name="grid" texture="grid" texrepeat="2 2" texuniform="true"/>
     <material name="torso" rgba="0.85 0.55 0.25 1"/>
     <material name="leg_near" rgba="0.20 0.45 0.80 1"/>
     <material name="leg_far" rgba="0.55 0.65 0.80 1"/>
@@ -187,14 +232,10 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
   </default>
 
   <worldbody>
-    <light name="sun" pos="0 -2 4" dir="0 0.4 -1" directional="true" castshadow="false"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="2"
-          condim="3" friction="{_f(con.friction)} 0 0" solref="{_f(con.solref_timeconst)} 1"/>
-    <camera name="side_fixed" pos="1 -4.5 1.0" xyaxes="1 0 0 0 0 1"/>
-    <body name="torso" pos="0 0 0" childclass="biped">
+    <body name="torso" pos="0 0 {_f(standing)}" childclass="biped">
       <camera name="side" mode="trackcom" pos="0 -4 0" xyaxes="1 0 0 0 0 1"/>
       <joint name="rootx" class="root" type="slide" axis="1 0 0"/>
-      <joint name="rootz" class="root" type="slide" axis="0 0 1"/>
+      <joint name="rootz" class="root" type="slide" axis="0 0 1" ref="{_f(standing)}"/>
       <joint name="rooty" class="root" type="hinge" axis="0 1 0"/>
       {_inertial(tor.a, tor.m, tor.inertia)}
       <geom name="pelvis" class="limb" material="torso" size="0.09" fromto="0 -0.08 0 0 0.08 0"/>
@@ -220,17 +261,85 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
   </sensor>
 
   <keyframe>
-    <key name="home" qpos="0 {_f(standing)} 0 0 0 0 0 0 0 0 0"/>
+    <key name="{HOME_KEY}" qpos="0 {_f(standing)} 0 0 0 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>
 """
 
 
-def write_mjcf(out_dir: Path = MJCF_DIR, params: Params = PARAMS) -> list[Path]:
-    """Write both robots' MJCF into ``out_dir`` (atomically) and return the paths."""
+def scene_xml(robot: str, params: Params = PARAMS) -> str:
+    """The scene of ``robot`` as a string: ``<include file="robot_*.xml"/>``, the floor plane,
+    light, skybox, fixed side camera and visual settings (MuJoCo Menagerie's ``scene.xml``)."""
+    check_robot(robot)
+    con = params.contact
+    name = f"biped_mj robot {robot} scene"
+    return f"""<!-- {name}: {robot_file(robot)} on a floor, with light and sky.
+     Generated by biped_mj.robot.mjcf; do not edit by hand: run `biped-mj mjcf` to regenerate.
+     View: python -m mujoco.viewer --mjcf mjcf/{scene_file(robot)} -->
+<mujoco model={quoteattr(name)}>
+  <include file="{robot_file(robot)}"/>
+
+  <statistic center="0 0 0.9" extent="2"/>
+  <visual>
+    <global offwidth="1280" offheight="720"/>
+    <quality shadowsize="0" offsamples="0"/>
+    <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+  </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.70 0.90" rgb2="0.95 0.97 1"
+             width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.84 0.86" rgb2="0.62 0.64 0.68"
+             width="512" height="512" mark="edge" markrgb="0.2 0.2 0.2"/>
+    <material name="grid" texture="grid" texrepeat="2 2" texuniform="true"/>
+  </asset>
+
+  <worldbody>
+    <light name="sun" pos="0 -2 4" dir="0 0.4 -1" directional="true" castshadow="false"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="2"
+          condim="3" friction="{_f(con.friction)} 0 0" solref="{_f(con.solref_timeconst)} 1"/>
+    <camera name="side_fixed" pos="1 -4.5 1.0" xyaxes="1 0 0 0 0 1"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def scene_assets(robot: str, params: Params = PARAMS) -> dict[str, bytes]:
+    """The in-memory files the scene of ``robot`` includes: {``robot_*.xml``: its MJCF}."""
+    return {robot_file(robot): robot_xml(robot, params).encode()}
+
+
+def scene_model(robot: str, params: Params = PARAMS) -> mujoco.MjModel:
+    """The scene of ``robot`` (robot, floor, light) compiled from the generator's strings.
+
+    This is the model every simulation of the package uses; it reads no file, so it works the
+    same from a source checkout and from an installed wheel.
+    """
+    return mujoco.MjModel.from_xml_string(scene_xml(robot, params), scene_assets(robot, params))
+
+
+def robot_model(robot: str, params: Params = PARAMS) -> mujoco.MjModel:
+    """The robot alone (no floor, no contact possible) compiled from the generator's string."""
+    return mujoco.MjModel.from_xml_string(robot_xml(robot, params))
+
+
+def write_mjcf(out_dir: Path | None = None, params: Params = PARAMS) -> list[Path]:
+    """Write both robots' MJCF and scenes into ``out_dir`` (atomically) and return the paths.
+
+    ``out_dir`` defaults to the source checkout's ``mjcf/``; an installed package has none, so
+    there it must be given (ValueError otherwise).
+    """
+    if out_dir is None:
+        if not (REPO_ROOT / "pyproject.toml").is_file():
+            raise ValueError(
+                f"no source checkout around {Path(__file__).resolve().parent}: the committed "
+                "mjcf/ folder exists only there; pass an output directory"
+            )
+        out_dir = MJCF_DIR
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for robot in ("I", "II"):
-        path = out_dir / f"robot_{robot.lower()}.xml"
-        paths.append(atomic_write_text(path, robot_xml(robot, params)))
+    for robot in ROBOTS:
+        paths.append(atomic_write_text(out_dir / robot_file(robot), robot_xml(robot, params)))
+        paths.append(atomic_write_text(out_dir / scene_file(robot), scene_xml(robot, params)))
     return paths

@@ -1,6 +1,7 @@
 """The rules of a closed-loop run, written once for every controller and both stepping modes.
 
-- The plant: each robot's committed MJCF compiled (``load_model``).
+- The plant: each robot's scene (robot on the floor plane) compiled from the MJCF generator's
+  strings (``load_model``; no file is read, so an installed wheel works the same).
 - The start: mid-stance of the reference on the left toe (``initial_state``), with a seeded
   perturbation of the joint rates.
 - Pushes (``Push``): a force on the torso for ``duration`` s from the apex (centre-of-mass
@@ -28,7 +29,7 @@ from biped_mj.gait.table import StrideTable
 from biped_mj.jit import kernel
 from biped_mj.params import check_robot
 from biped_mj.robot.bridge import Bridge
-from biped_mj.robot.mjcf import mjcf_path
+from biped_mj.robot.mjcf import HOME_KEY, scene_model
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -71,9 +72,13 @@ class Push:
 
 
 def load_model(robot: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """The committed MJCF of ``robot`` compiled, with fresh data."""
-    m = mujoco.MjModel.from_xml_path(str(mjcf_path(check_robot(robot))))
-    return m, mujoco.MjData(m)
+    """The scene of ``robot`` (``mjcf.scene_model``: the robot, the floor plane, light) compiled,
+    with data reset to the ``home`` keyframe (= qpos0: standing straight, toes on the floor, at
+    rest, time 0; kinematics not yet computed)."""
+    m = scene_model(check_robot(robot))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key(HOME_KEY).id)
+    return m, d
 
 
 class FloorGeoms(NamedTuple):
