@@ -23,9 +23,18 @@ STANCE, FLIGHT = 0, 1  # values of ``Controller.phase``
 class Controller(Protocol):
     """The minimum a controller provides. ``control`` is called once per physics step.
 
+    Order: the run calls ``reset`` at its start (``ClosedLoop.start``/``set_state``), then per
+    step ``control`` after MuJoCo's ``mj_step1`` (kinematics, collision) and before
+    ``mj_step2`` (forces, integration), with copies of the state. Any controller other than
+    ``controllers.tracker.RunningTracker`` itself runs in the Python form of the same loop
+    (``biped_mj.sim.loop``), under the same rules (falls, instability).
+
     The run reads ``stride``, ``phase`` and ``support`` after every step: they label the log
     (``rollout.npz``'s ``stride``, ``phase``, ``support`` columns), decide which leg is the
-    paper's support leg in the paper-frame log, and end the run after the requested strides.
+    paper's support leg in the paper-frame log, and end the run after the requested strides
+    (a controller that never counts a stride runs until a fall or the time cap). Count
+    touchdowns from ``toe_force`` (the tracker: the swing toe at 30 N). ``isinstance(c,
+    Controller)`` checks only that these members exist.
     """
 
     @property
