@@ -96,8 +96,12 @@ class _ActionController:
 class BipedRunEnv(gym.Env[Array, Array]):
     """Robot ``robot`` ("I" rotary knees, "II" prismatic knees) running on gait ``gait`` (its
     reference sets the start; a built-in name or a gait file), ``frame_skip`` physics steps
-    of 1 ms per action, at most ``max_steps`` actions per episode. Module docstring: spaces,
-    reward, episode ends."""
+    of 1 ms per action, at most ``max_steps`` actions per episode (default 5 s, about 10
+    strides). Module docstring: spaces, reward, episode ends.
+
+    ``frame_skip`` defaults to 1, the rate the project's tracker is designed for: holding its
+    torques for 4 or 5 ms, ``TrackerPolicy`` falls within 2-16 strides (measured, seeds 0-3,
+    both robots; at 2 ms it ran the 8 strides tried). A learner may well choose more."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
