@@ -2,7 +2,10 @@
 
 Every function takes the outputs of ``analyze.analyze`` (``reference`` dicts with the
 ``reference.npz`` fields and ``summary`` dicts), keyed by robot name where both robots are
-drawn, and writes PNG files (matplotlib, Agg backend), returning their paths. Time axes run
+drawn. ``build_*`` return the matplotlib Figure (Agg backend); ``fig_*`` write it as a PNG file
+and return its path; ``robot_figure_set`` and ``figure_set`` build a whole set, keyed as
+``FIGURE_NAMES``. Every title names the gait drawn (``summary["gait"]``, the gait file's
+``name``; or the ``gait`` argument of a function that takes no summary). Time axes run
 over the analysed cycle (two strides, leg A = left touching down at t = 0); grey bands mark the
 stance phases. Curves are per physical leg (left/right): the paper's labels (links 1-3 = support
 leg) swap at every touchdown, which the functions undo with ``support = stride mod 2``.
@@ -82,6 +85,22 @@ def _points(ref: dict[str, Any]) -> dict[str, Array]:
     return model.points(ref["q"])
 
 
+def gait_label(gait: str | None) -> str:
+    """'paper gait', 'consistent gait', ...: the gait of a title."""
+    return f"{gait} gait" if gait else "unnamed gait"
+
+
+def _gait_of(ref: dict[str, Any], summary: dict[str, Any] | None = None,
+             gait: str | None = None) -> str | None:
+    """The gait's name: ``gait`` if given, else the summary's, else the reference's."""
+    if gait is not None:
+        return gait
+    for d in (summary or {}, ref):
+        if d.get("gait") is not None:
+            return str(np.asarray(d["gait"]))
+    return None
+
+
 def _save(fig, out_dir: Path, key: str) -> Path:
     path = out_dir / FIGURE_NAMES[key]
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -90,7 +109,7 @@ def _save(fig, out_dir: Path, key: str) -> Path:
 
 
 # ----------------------------------------------------------------------- Figs 4 and 5
-def fig_paths(ref: dict[str, Any], out_dir: Path) -> Path:
+def build_paths(ref: dict[str, Any], gait: str | None = None):
     """Fig 4: hip and ankle paths over one cycle (height against distance, and against time)."""
     plt = _plt()
     pts = _points(ref)
@@ -108,7 +127,8 @@ def fig_paths(ref: dict[str, Any], out_dir: Path) -> Path:
                 label=f"ankle, {side} leg ({'1' if side == 'left' else '6'} at t = 0)")
     a0.set_xlabel("x (m)")
     a0.set_ylabel("height y (m)")
-    a0.set_title("Fig 4: hip and ankle paths over one cycle (paper gait)")
+    a0.set_title("Fig 4: hip and ankle paths over one cycle "
+                 f"({gait_label(_gait_of(ref, None, gait))})")
     a0.legend(fontsize=8, loc="center right")
     a0.grid(alpha=0.3)
     _shade_stance(a1, ref)
@@ -119,10 +139,10 @@ def fig_paths(ref: dict[str, Any], out_dir: Path) -> Path:
     a1.set_ylabel("height y (m)")
     a1.legend(fontsize=8)
     a1.grid(alpha=0.3)
-    return _save(fig, out_dir, "paths")
+    return fig
 
 
-def fig_feet(ref: dict[str, Any], out_dir: Path) -> Path:
+def build_feet(ref: dict[str, Any], gait: str | None = None):
     """Fig 5: foot angles (toe to ankle, from the vertical) over one cycle."""
     plt = _plt()
     feet = _per_leg(ref, col(1), col(6), ref["q"])
@@ -132,14 +152,15 @@ def fig_feet(ref: dict[str, Any], out_dir: Path) -> Path:
         ax.plot(ref["t"], np.degrees(v), color=LEG_COLORS[side], label=f"{side} foot")
     ax.set_xlabel("time t (s)  (grey: stance)")
     ax.set_ylabel("foot angle from vertical (deg)")
-    ax.set_title("Fig 5: foot angles q1 / q6 over one cycle")
+    ax.set_title(f"Fig 5: foot angles q1 / q6 over one cycle "
+                 f"({gait_label(_gait_of(ref, None, gait))})")
     ax.legend()
     ax.grid(alpha=0.3)
-    return _save(fig, out_dir, "feet")
+    return fig
 
 
 # ----------------------------------------------------------------------- Figs 6 and 7
-def fig_links(ref: dict[str, Any], out_dir: Path) -> Path:
+def build_links(ref: dict[str, Any], gait: str | None = None):
     """Figs 6/7: shank and thigh angles (Robot I) or leg angles and knee slides (Robot II)."""
     plt = _plt()
     robot = _robot(ref)
@@ -167,8 +188,8 @@ def fig_links(ref: dict[str, Any], out_dir: Path) -> Path:
     axes[0].plot(ref["t"], np.degrees(q[:, col(7)]), "k--", lw=1, label="torso q7")
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time t (s)  (grey: stance)")
-    axes[0].set_title(title)
-    return _save(fig, out_dir, f"links_{robot}")
+    axes[0].set_title(f"{title} ({gait_label(_gait_of(ref, None, gait))})")
+    return fig
 
 
 # ---------------------------------------------------------------------- Figs 8 and 11
@@ -182,7 +203,7 @@ def _joint_legs(ref: dict[str, Any]) -> dict[str, dict[str, Array]]:
     }
 
 
-def fig_torques(ref: dict[str, Any], out_dir: Path) -> Path:
+def build_torques(ref: dict[str, Any], gait: str | None = None):
     """Figs 8/11: joint torques (and Robot II's knee forces) of both legs and arms."""
     plt = _plt()
     robot = _robot(ref)
@@ -200,12 +221,13 @@ def fig_torques(ref: dict[str, Any], out_dir: Path) -> Path:
     axes[-1].set_xlabel("time t (s)  (grey: stance of the leg touching down)")
     n = 8 if robot == "I" else 11
     axes[0].set_title(f"Fig {n}: Robot {robot} joint torques"
-                      + (" and knee forces" if robot == "II" else "") + " (MuJoCo joint sign)")
-    return _save(fig, out_dir, f"torques_{robot}")
+                      + (" and knee forces" if robot == "II" else "")
+                      + f", {gait_label(_gait_of(ref, None, gait))} (MuJoCo joint sign)")
+    return fig
 
 
 # ---------------------------------------------------------------------- Figs 9 and 12
-def fig_ngrf(ref: dict[str, Any], summary: dict[str, Any], out_dir: Path) -> Path:
+def build_ngrf(ref: dict[str, Any], summary: dict[str, Any]):
     """Figs 9/12: normal (and tangential) ground reaction force over one cycle, body weights
     on the right axis, the human peak range and the impulse bound."""
     plt = _plt()
@@ -229,12 +251,13 @@ def fig_ngrf(ref: dict[str, Any], summary: dict[str, Any], out_dir: Path) -> Pat
     sec = ax.secondary_yaxis("right", functions=(lambda f: f / bw, lambda b: b * bw))
     sec.set_ylabel("body weights")
     n = 9 if robot == "I" else 12
-    ax.set_title(f"Fig {n}: Robot {robot} ground reaction force "
+    ax.set_title(f"Fig {n}: Robot {robot} ground reaction force, "
+                 f"{gait_label(_gait_of(ref, summary))} "
                  f"(peak F_n {summary['ngrf_peak_N']:.0f} N = "
                  f"{summary['ngrf_peak_body_weights']:.2f} BW)")
     ax.legend(fontsize=7, loc="upper right")
     ax.grid(alpha=0.3)
-    return _save(fig, out_dir, f"ngrf_{robot}")
+    return fig
 
 
 # ---------------------------------------------------------------------- Figs 10 and 13
@@ -261,7 +284,7 @@ def cumulative_energy(ref: dict[str, Any]) -> dict[str, Array]:
     }
 
 
-def fig_energy(ref: dict[str, Any], summary: dict[str, Any], out_dir: Path) -> Path:
+def build_energy(ref: dict[str, Any], summary: dict[str, Any]):
     """Figs 10/13: cumulative actuator energy over one stride, three definitions."""
     plt = _plt()
     robot = _robot(ref)
@@ -280,20 +303,21 @@ def fig_energy(ref: dict[str, Any], summary: dict[str, Any], out_dir: Path) -> P
     ax.set_xlabel("time in the stride (s)  (grey: stance)")
     ax.set_ylabel("cumulative energy (J)")
     n = 10 if robot == "I" else 13
-    ax.set_title(f"Fig {n}: Robot {robot} actuator energy over one stride")
+    ax.set_title(f"Fig {n}: Robot {robot} actuator energy over one stride "
+                 f"({gait_label(_gait_of(ref, summary))})")
     ax.legend(fontsize=8, loc="upper left")
     ax.grid(alpha=0.3)
-    return _save(fig, out_dir, f"energy_{robot}")
+    return fig
 
 
 # ------------------------------------------------------------------------ comparison
-def fig_compare(ref_by_robot: dict[str, dict], summary_by_robot: dict[str, dict],
-                out_dir: Path) -> Path:
+def build_compare(ref_by_robot: dict[str, dict], summary_by_robot: dict[str, dict]):
     """Robot I vs Robot II: energy per stride (three definitions and the paper's numbers),
     F_n over a stride, and the peak joint efforts."""
     plt = _plt()
     fig, (a0, a1) = plt.subplots(1, 2, figsize=(13, 4.8))
     robots = [r for r in ("I", "II") if r in summary_by_robot]
+    gaits = _gaits_title(robots, ref_by_robot, summary_by_robot)
     kinds = [("energy_abs_J_per_stride", "E_abs"), ("energy_pos_J_per_stride", "E_pos"),
              ("energy_net_J_per_stride", "E_net")]
     x = np.arange(len(kinds) + 1)
@@ -309,6 +333,8 @@ def fig_compare(ref_by_robot: dict[str, dict], summary_by_robot: dict[str, dict]
         ratio = (summary_by_robot["I"]["energy_abs_J_per_stride"]
                  / summary_by_robot["II"]["energy_abs_J_per_stride"])
         a0.set_title(f"Energy per stride: E_abs ratio I/II = {ratio:.2f} (paper 2.10)")
+    else:
+        a0.set_title("Energy per stride")
     a0.legend()
     a0.grid(alpha=0.3, axis="y")
     for r in robots:
@@ -323,11 +349,14 @@ def fig_compare(ref_by_robot: dict[str, dict], summary_by_robot: dict[str, dict]
     if len(robots) == 2:
         ratio = summary_by_robot["I"]["ngrf_peak_N"] / summary_by_robot["II"]["ngrf_peak_N"]
         a1.set_title(f"Normal ground force in stance: peak ratio I/II = {ratio:.2f} (paper ~4)")
+    else:
+        a1.set_title("Normal ground force in stance")
+    fig.suptitle(f"Robot I vs Robot II: {gaits}")
     a1.set_xlabel("time from touchdown (s)")
     a1.set_ylabel("F_n (N)")
     a1.legend(fontsize=8)
     a1.grid(alpha=0.3)
-    return _save(fig, out_dir, "compare")
+    return fig
 
 
 # ------------------------------------------------------------------------- stick strip
@@ -349,8 +378,10 @@ def stick_lines(robot: str, q: Array) -> list[tuple[str, Array]]:
     ]
 
 
-def fig_strip(ref_by_robot: dict[str, dict], out_dir: Path, frames: int = 12) -> Path:
-    """Stick figures over one cycle for each robot (support leg solid, swing leg lighter)."""
+def build_strip(ref_by_robot: dict[str, dict], frames: int = 12,
+                gaits: dict[str, str | None] | None = None):
+    """Stick figures over one cycle for each robot (support leg solid, swing leg lighter);
+    ``gaits`` the gait's name by robot (else the reference's)."""
     plt = _plt()
     robots = [r for r in ("I", "II") if r in ref_by_robot]
     fig, axes = plt.subplots(len(robots), 1, figsize=(14, 3.6 * len(robots)), squeeze=False)
@@ -373,35 +404,138 @@ def fig_strip(ref_by_robot: dict[str, dict], out_dir: Path, frames: int = 12) ->
         ax.set_ylim(-0.2, 2.0)
         ax.set_xlabel(f"x (m), each frame shifted by {spread} m x frame number")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"Robot {r}: paper gait over one cycle (blue: support leg = links 1-3, "
-                     "red: swing leg; st stance, fl flight)")
+        gait = _gait_of(ref, None, (gaits or {}).get(r))
+        ax.set_title(f"Robot {r}: {gait_label(gait)} over one cycle (blue: support leg = "
+                     "links 1-3, red: swing leg; st stance, fl flight)")
     fig.tight_layout()
-    return _save(fig, out_dir, "strip")
+    return fig
 
 
-# ------------------------------------------------------------------------------ entry
+# ---------------------------------------------------------------- writing the figures
+def _gaits_title(robots: list[str], ref_by_robot: dict[str, dict],
+                 summary_by_robot: dict[str, dict]) -> str:
+    """'paper gait' when every robot's is the same, else 'Robot I consistent gait, ...'."""
+    names = {r: _gait_of(ref_by_robot.get(r, {}), summary_by_robot.get(r)) for r in robots}
+    if len(set(names.values())) == 1:
+        return gait_label(next(iter(names.values()), None))
+    return ", ".join(f"Robot {r} {gait_label(g)}" for r, g in names.items())
+
+
+def fig_paths(ref: dict[str, Any], out_dir: Path, gait: str | None = None) -> Path:
+    """Fig 4 as a PNG file in ``out_dir``."""
+    return _save(build_paths(ref, gait), Path(out_dir), "paths")
+
+
+def fig_feet(ref: dict[str, Any], out_dir: Path, gait: str | None = None) -> Path:
+    """Fig 5 as a PNG file in ``out_dir``."""
+    return _save(build_feet(ref, gait), Path(out_dir), "feet")
+
+
+def fig_links(ref: dict[str, Any], out_dir: Path, gait: str | None = None) -> Path:
+    """Fig 6 or 7 as a PNG file in ``out_dir``."""
+    return _save(build_links(ref, gait), Path(out_dir), f"links_{_robot(ref)}")
+
+
+def fig_torques(ref: dict[str, Any], out_dir: Path, gait: str | None = None) -> Path:
+    """Fig 8 or 11 as a PNG file in ``out_dir``."""
+    return _save(build_torques(ref, gait), Path(out_dir), f"torques_{_robot(ref)}")
+
+
+def fig_ngrf(ref: dict[str, Any], summary: dict[str, Any], out_dir: Path) -> Path:
+    """Fig 9 or 12 as a PNG file in ``out_dir``."""
+    return _save(build_ngrf(ref, summary), Path(out_dir), f"ngrf_{_robot(ref)}")
+
+
+def fig_energy(ref: dict[str, Any], summary: dict[str, Any], out_dir: Path) -> Path:
+    """Fig 10 or 13 as a PNG file in ``out_dir``."""
+    return _save(build_energy(ref, summary), Path(out_dir), f"energy_{_robot(ref)}")
+
+
+def fig_compare(ref_by_robot: dict[str, dict], summary_by_robot: dict[str, dict],
+                out_dir: Path) -> Path:
+    """The Robot I vs Robot II comparison as a PNG file in ``out_dir``."""
+    return _save(build_compare(ref_by_robot, summary_by_robot), Path(out_dir), "compare")
+
+
+def fig_strip(ref_by_robot: dict[str, dict], out_dir: Path, frames: int = 12,
+              gaits: dict[str, str | None] | None = None) -> Path:
+    """The stick-figure strip as a PNG file in ``out_dir``."""
+    return _save(build_strip(ref_by_robot, frames, gaits), Path(out_dir), "strip")
+
+
+def robot_figure_set(ref: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
+    """The Figures of one robot (Figs 4, 5, its link, torque, NGRF and energy figures), keyed
+    as ``FIGURE_NAMES``; the caller saves or closes them."""
+    robot, gait = _robot(ref), _gait_of(ref, summary)
+    return {
+        "paths": build_paths(ref, gait), "feet": build_feet(ref, gait),
+        f"links_{robot}": build_links(ref, gait), f"torques_{robot}": build_torques(ref, gait),
+        f"ngrf_{robot}": build_ngrf(ref, summary), f"energy_{robot}": build_energy(ref, summary),
+    }
+
+
+def figure_set(ref_by_robot: dict[str, dict],
+               summary_by_robot: dict[str, dict]) -> dict[str, Any]:
+    """All Figures for the robots given (``{"I": ref, "II": ref}``): Figs 4-13 (Figs 4 and 5
+    of the first robot), the Robot I vs Robot II comparison and the stick-figure strip, keyed
+    as ``FIGURE_NAMES``; the caller saves or closes them."""
+    robots = [r for r in ("I", "II") if r in ref_by_robot]
+    if not robots:
+        raise ValueError("paper_figures needs at least one robot's analysis; allowed keys: I, II")
+    figs = robot_figure_set(ref_by_robot[robots[0]], summary_by_robot[robots[0]])
+    for r in robots[1:]:
+        ref, summary = ref_by_robot[r], summary_by_robot[r]
+        gait = _gait_of(ref, summary)
+        figs.update({
+            f"links_{r}": build_links(ref, gait), f"torques_{r}": build_torques(ref, gait),
+            f"ngrf_{r}": build_ngrf(ref, summary), f"energy_{r}": build_energy(ref, summary),
+        })
+    figs["compare"] = build_compare(ref_by_robot, summary_by_robot)
+    figs["strip"] = build_strip(
+        ref_by_robot, gaits={r: _gait_of(ref_by_robot[r], summary_by_robot.get(r))
+                             for r in robots},
+    )
+    return figs
+
+
+def _save_all(figs: dict[str, Any], out: Path) -> list[Path]:
+    paths: list[Path] = []
+    try:
+        for key in list(figs):
+            paths.append(_save(figs.pop(key), out, key))
+    finally:
+        for fig in figs.values():  # left unsaved by an error: closed all the same
+            _plt().close(fig)
+    return paths
+
+
 def robot_figures(ref: dict[str, Any], summary: dict[str, Any],
                   out_dir: str | os.PathLike[str]) -> list[Path]:
-    """The figures of one robot (Figs 4, 5, its link, torque, NGRF and energy figures)."""
+    """The figures of one robot (``robot_figure_set``) written into ``out_dir``; their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return [fig_paths(ref, out), fig_feet(ref, out), fig_links(ref, out),
-            fig_torques(ref, out), fig_ngrf(ref, summary, out), fig_energy(ref, summary, out)]
+    return _save_all(robot_figure_set(ref, summary), out)
 
 
 def paper_figures(ref_by_robot: dict[str, dict], summary_by_robot: dict[str, dict],
                   out_dir: str | os.PathLike[str]) -> list[Path]:
-    """All figures for the robots given (``{"I": ref, "II": ref}``): Figs 4-13, the Robot I
-    vs Robot II comparison and the stick-figure strip. Returns the paths written."""
+    """All figures for the robots given (``figure_set``) written into ``out_dir``; returns
+    the paths written, sorted."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    robots = [r for r in ("I", "II") if r in ref_by_robot]
-    if not robots:
+    if not [r for r in ("I", "II") if r in ref_by_robot]:
         raise ValueError("paper_figures needs at least one robot's analysis; allowed keys: I, II")
-    paths = robot_figures(ref_by_robot[robots[0]], summary_by_robot[robots[0]], out)
-    for r in robots[1:]:
-        ref, summary = ref_by_robot[r], summary_by_robot[r]
-        paths += [fig_links(ref, out), fig_torques(ref, out), fig_ngrf(ref, summary, out),
-                  fig_energy(ref, summary, out)]
-    paths += [fig_compare(ref_by_robot, summary_by_robot, out), fig_strip(ref_by_robot, out)]
-    return sorted(set(paths))
+    out.mkdir(parents=True, exist_ok=True)
+    return sorted(set(_save_all(figure_set(ref_by_robot, summary_by_robot), out)))
+
+
+if __name__ == "__main__":  # python -m biped_mj.analysis.paper_figures OUT_DIR: the paper gait's
+    import sys
+
+    from biped_mj.analysis.inverse_dynamics import analyze
+
+    results = {r: analyze(r, "paper") for r in ("I", "II")}
+    written = paper_figures({r: v[0] for r, v in results.items()},
+                            {r: v[1] for r, v in results.items()},
+                            sys.argv[1] if len(sys.argv) > 1 else "renders")
+    for p in written:
+        print(f"wrote {p}")
