@@ -88,7 +88,7 @@ def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpe
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"gait file {str(path)!r} is not valid JSON: {e}") from None
     spec = spec_from_json(data, where=f"gait file {str(path)!r}")
-    spec.source = str(path)
+    spec.source = str(path.resolve())
     validate(spec, robot, params, where=f"gait file {str(path)!r}")
     return spec
 

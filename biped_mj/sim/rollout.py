@@ -3,13 +3,19 @@
 ``ClosedLoop`` is one robot, one controller and the run's rules (``biped_mj.sim.rules``),
 stepped by the one loop of ``biped_mj.sim.loop`` (compiled for the project's tracker, plain
 Python for any other ``controllers.base.Controller``; the same logs). ``simulate`` runs it for a
-number of strides and returns the per-step log with its complete summary.
+number of strides and returns the per-step log with its complete summary: the run's inputs
+(enough to run it again, ``rerun``), the versions it ran with, its outcome and
+``sim.summary.rollout_summary``'s numbers.
 """
 
 from __future__ import annotations
 
+import importlib.metadata
+import re
+import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -17,6 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+import biped_mj
+from biped_mj import jit
+from biped_mj.gait.spec import gait_sha256
 from biped_mj.gait.table import StrideTable
 from biped_mj.gait.trajectory import GaitTrajectory, load_trajectory
 from biped_mj.params import PARAMS, check_robot
@@ -40,6 +49,31 @@ Array = NDArray[np.float64]
 CHUNK_STEPS = 250  # physics steps per call of the loop (progress bar, log growth, event room)
 LOG_ROWS = 20_000  # rows of a log to begin with (it grows by doubling)
 EVENT_ROOM = 8  # controller event-log slots kept free during a chunk
+COMPILING_MESSAGE = "compiling kernels (once; later runs load them from the cache) ..."
+_PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
+
+
+def project_version() -> str:
+    """The installed biped_mj's version; else ``biped_mj.__version__``; else pyproject's."""
+    try:
+        return importlib.metadata.version("biped_mj")
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    if isinstance(getattr(biped_mj, "__version__", None), str):
+        return biped_mj.__version__
+    try:
+        found = re.search(r'^version\s*=\s*"([^"]+)"', _PYPROJECT.read_text(), re.MULTILINE)
+    except OSError:
+        found = None
+    return found.group(1) if found else "0.1.0"
+
+
+def push_dict(push: Push | None) -> dict[str, Any] | None:
+    """A push as the JSON of a summary (None: no push); ``Push(**push_dict(p)) == p``."""
+    if push is None:
+        return None
+    return {"stride": int(push.stride), "impulse_x": float(push.impulse_x),
+            "impulse_z": float(push.impulse_z), "duration": float(push.duration)}
 
 
 @dataclass
@@ -169,8 +203,17 @@ def simulate(
     max_time: float | None = None,
     compiled: bool = True,
 ) -> Rollout:
-    """Run ``strides`` strides closed loop; returns the per-step log and the complete summary
-    (the run's inputs, its outcome, and ``sim.summary.rollout_summary``'s numbers).
+    """Run ``strides`` strides closed loop; returns the per-step log and the complete summary:
+    the run's inputs (robot; ``gait`` as given, ``gait_name``, ``gait_file`` and
+    ``gait_sha256`` of its canonical JSON; ``strides_requested``, ``push`` as a dict or None,
+    ``seed``, ``max_time_s``, the ``controller``'s class), what it ran with
+    (``biped_mj_version``, ``mujoco_version``, ``timestep_s``, ``compiled_loop``), its outcome
+    (``fell``, ``fall_reason``, ``strides_completed``, ``sim_steps``, ...) and
+    ``sim.summary.rollout_summary``'s numbers with the strides they cover. ``rerun(summary)``
+    runs it again, step for step.
+
+    With ``progress``, a run that has to compile the loop's kernels first (no fresh cache,
+    ``biped_mj.jit.cache_is_fresh``) says so on stderr before it does.
 
     ``compiled``: step with the compiled loop when the controller is the tracker; False forces
     the Python loop (same results, slower). ``max_time`` (s) caps the simulated time (default
@@ -182,9 +225,11 @@ def simulate(
     horizon = max_time if max_time is not None else (strides + 1) * loop.table.stride * 1.5
     n_max = int(np.ceil(horizon / m.opt.timestep))
     log = L.new_log(m, min(n_max, LOG_ROWS))
-    bar = tqdm(total=strides, desc=f"run robot {robot}", disable=not progress, leave=False)
     if loop.compiled:  # compile (or load) the loop before the clock starts: no step taken
+        if progress and not jit.cache_is_fresh():
+            tqdm.write(COMPILING_MESSAGE, file=sys.stderr)
         loop.advance(log, 0, strides)
+    bar = tqdm(total=strides, desc=f"run robot {robot}", disable=not progress, leave=False)
     wall0 = time.perf_counter()
     while loop.vi[L.N_STEPS] < n_max and ctl.stride < strides and not loop.fell:
         n = int(loop.vi[L.N_STEPS])
@@ -201,18 +246,64 @@ def simulate(
         arrays["qpos"], arrays["qvel"], arrays["qacc"], arrays["support"]
     )
     arrays.update(q_paper=q, qd_paper=qd, qdd_paper=qdd)
+    spec = loop.traj.spec
     summary = {
+        # the run's inputs (``rerun`` runs it again from these)
         "robot": robot,
-        "gait": gait if isinstance(gait, str) else loop.traj.spec.name,
+        "gait": gait if isinstance(gait, str) else (spec.source or spec.name),
+        "gait_name": spec.name,
+        "gait_file": spec.source,
+        "gait_sha256": gait_sha256(spec),
         "strides_requested": strides,
+        "push": push_dict(push),
+        "seed": seed,
+        "max_time_s": horizon,
+        "controller": type(ctl).__name__,
+        "controller_module": type(ctl).__module__,
+        # what it ran with
+        "biped_mj_version": project_version(),
+        "mujoco_version": mujoco.__version__,
+        "timestep_s": float(m.opt.timestep),
+        "compiled_loop": loop.compiled,
+        # its outcome
         "strides_completed": int(ctl.stride),
         "fell": loop.fell,
         "fall_reason": loop.reason,
         "sim_steps": n,
         "sim_wall_time_s": wall,
-        "compiled_loop": loop.compiled,
         "events": list(getattr(ctl, "events", [])),
     }
     ro = Rollout(robot, arrays, summary)
     ro.summary.update(rollout_summary(ro))
     return ro
+
+
+def rerun(
+    summary: dict[str, Any], controller_factory: ControllerFactory | None = None,
+    progress: bool = False,
+) -> Rollout:
+    """Run again the run that ``summary`` (``simulate``'s) records: the same robot, gait file,
+    strides, push, seed and time cap, so the same steps (the loop is deterministic).
+
+    ``ValueError`` if the gait file now differs from the one run (``gait_sha256``), or the
+    controller was not the tracker and ``controller_factory`` is not given.
+    """
+    gait = summary.get("gait_file") or summary["gait"]
+    traj = load_trajectory(gait, summary["robot"])
+    digest = gait_sha256(traj.spec)
+    if digest != summary["gait_sha256"]:
+        raise ValueError(
+            f"gait {gait!r} has changed since the run: SHA-256 {digest} is not the recorded "
+            f"{summary['gait_sha256']}"
+        )
+    if controller_factory is None and summary["controller"] != RunningTracker.__name__:
+        raise ValueError(
+            f"the run used controller {summary['controller']!r}; pass its controller_factory"
+        )
+    push = summary.get("push")
+    return simulate(
+        summary["robot"], traj, summary["strides_requested"],
+        push=None if push is None else Push(**push), seed=summary["seed"],
+        controller_factory=controller_factory, progress=progress,
+        max_time=summary["max_time_s"],
+    )

@@ -3,9 +3,13 @@
 Energy per stride (docs/design.md, section 2), from actuator power P_j = actuator_force_j *
 actuator_velocity_j (joint rate for hinges, slide rate for Robot II's knees):
 E_abs = int sum_j |P_j| dt, E_pos = int sum_j max(P_j, 0) dt, E_net = int sum_j P_j dt.
-A stride runs from one touchdown to the next; only complete strides count (a fallen run's
-numbers cover the complete strides before the fall). "Steady" strides skip the first
-``SETTLE_STRIDES`` after the start.
+A stride runs from one touchdown to the next; only complete strides count: the log's stride 0
+(the start, at mid-stance) and its last stride (cut by the end of the run or by a fall) never
+do. The numbers cover the steady strides, those from ``SETTLE_STRIDES`` on (``settled``
+true); a run with none reports its complete start strides instead, ``settled`` false. Every
+summary says which strides its numbers cover (``metrics_strides``, ``metrics_note``); a fallen
+run's cover only the complete strides before the fall (``metrics_before_fall`` true, and
+``fell_in_stride``, ``fall_time_s``).
 """
 
 from __future__ import annotations
@@ -51,17 +55,57 @@ def energies(power: Array, dt: float) -> dict[str, float]:
     }
 
 
+def _ranges(strides: list[int]) -> str:
+    """'3-19' for consecutive strides 3..19, '1' for one, 'none' for none."""
+    if not strides:
+        return "none"
+    return str(strides[0]) if len(strides) == 1 else f"{strides[0]}-{strides[-1]}"
+
+
 def rollout_summary(ro: Any) -> dict[str, Any]:
-    """Summary numbers of a ``rollout.Rollout`` (units in the key names)."""
+    """Summary numbers of a ``rollout.Rollout`` (units in the key names), and which strides
+    they cover. Whether the run fell is read from ``ro.summary["fell"]`` (``simulate``'s;
+    a log alone does not record it)."""
     a = ro.arrays
     dt = float(a["t"][1] - a["t"][0]) if len(a["t"]) > 1 else PARAMS.contact.timestep
-    out: dict[str, Any] = {}
+    meta = getattr(ro, "summary", None) or {}
+    fell = bool(meta.get("fell", False))
     bounds = stride_bounds(a["stride"])
     steady = [b for b in bounds if a["stride"][b[0]] >= SETTLE_STRIDES]
     settled = bool(steady)
     steady = steady or bounds  # a short run: report its complete strides, flagged
+    covered = [int(a["stride"][s0]) for s0, _ in steady]
+    out: dict[str, Any] = {
+        "steady_strides": len(steady) if settled else 0,
+        "settled": settled,
+        "metrics_strides": covered,
+        "metrics_before_fall": fell,
+    }
+    if fell:
+        last = int(a["stride"][-1]) if len(a["stride"]) else 0
+        out["fell_in_stride"] = last
+        out["fall_time_s"] = float(a["t"][-1]) if len(a["t"]) else 0.0
+        out["metrics_note"] = (
+            f"the run fell in stride {last} at t = {out['fall_time_s']:.3f} s: the numbers "
+            f"cover only the complete strides before the fall ({_ranges(covered)})"
+            + ("" if settled else f", start strides within the first {SETTLE_STRIDES}, "
+               "not steady")
+        )
+    elif not settled:
+        out["metrics_note"] = (
+            f"no complete stride after the first {SETTLE_STRIDES} (settling): the numbers "
+            f"cover the start strides ({_ranges(covered)}), not steady running"
+        )
+    else:
+        out["metrics_note"] = (
+            f"steady strides {_ranges(covered)} (the first {SETTLE_STRIDES} after the start "
+            "skipped)"
+        )
+    push = meta.get("push")
+    if isinstance(push, dict) and push.get("stride") in covered:
+        out["metrics_note"] += f"; stride {push['stride']} among them carries the push"
     if not steady:
-        return {"steady_strides": 0, "settled": False}
+        return out
     weight = body_weight()
     power = a["actuator_force"] * a["actuator_velocity"]
     per = {"abs": [], "pos": [], "net": []}
@@ -79,8 +123,6 @@ def rollout_summary(ro: Any) -> dict[str, Any]:
         imp_x.append(grf[:, 0].sum() * dt)
         peaks.append(grf[:, 2].max())
     out.update(
-        steady_strides=len(steady),
-        settled=settled,
         speed_mps=float(np.mean(speed)),
         speed_std_mps=float(np.std(speed)),
         stride_s=float(np.mean(dur)),
