@@ -40,10 +40,26 @@ def module_file(name: str) -> Path | None:
     return None
 
 
+def _runtime_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Every node of ``tree`` except those under ``if TYPE_CHECKING:`` (annotations only)."""
+    out: list[ast.AST] = []
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        out.append(node)
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                todo += child.orelse
+                continue
+            todo.append(child)
+    return out
+
+
 def project_imports(path: Path) -> set[str]:
-    """The project modules that ``path`` imports (absolute imports of ``PACKAGES``)."""
+    """The project modules that ``path`` imports at run time (absolute imports of
+    ``PACKAGES``; those under ``if TYPE_CHECKING:`` do not count)."""
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in _runtime_nodes(ast.parse(path.read_text(), str(path))):
         names: list[str] = []
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
@@ -124,10 +140,9 @@ def cache_is_fresh() -> bool:
         path = module_file(name)
         if path is None:
             continue
-        cache = path.parent / "__pycache__"
-        stamp = cache / f"{path.stem}.{_STAMP}"
-        if not (stamp.is_file() and stamp.read_text() == digest
-                and any(cache.glob(f"{path.stem}.*.nbc"))):
+        stamp = path.parent / "__pycache__" / f"{path.stem}.{_STAMP}"
+        cached = any(any(d.glob(f"{path.stem}.*.nbc")) for d in _cache_dirs(path))
+        if not (stamp.is_file() and stamp.read_text() == digest and cached):
             return False
     return True
 

@@ -19,17 +19,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_mj.gait.table import StrideTable
 from biped_mj.jit import kernel
 from biped_mj.params import check_robot
-from biped_mj.robot.bridge import Bridge
 from biped_mj.robot.mjcf import HOME_KEY, scene_model
+
+if TYPE_CHECKING:  # annotations only: kept out of the kernels' import closure (biped_mj.jit)
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.bridge import Bridge
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
