@@ -128,3 +128,17 @@ def test_rendering_backend_is_chosen_in_one_place() -> None:
 def test_version_matches_pyproject() -> None:
     text = (ROOT / "pyproject.toml").read_text()
     assert re.search(r'^version = "([^"]+)"', text, re.M).group(1) == biped_mj.__version__
+
+
+def test_kernel_cache_is_keyed_on_the_kernels_import_closure_only() -> None:
+    """Editing a report, a figure or the CLI must not invalidate the compiled kernels; editing
+    a kernel module or anything it imports at run time must."""
+    from biped_mj import jit
+
+    deps = {str(p.relative_to(ROOT)) for p in jit.kernel_dependencies()}
+    for name in jit.KERNEL_MODULES:
+        assert str(MODULES[name].relative_to(ROOT)) in deps
+    assert "biped_mj/robot/model.py" in deps  # N_COORD is baked into the kernels
+    for outside in ("biped_mj/analysis/report.py", "biped_mj/analysis/paper_figures.py",
+                    "biped_mj/app/cli.py", "biped_mj/sim/rollout.py", "biped_mj/gait/optimize.py"):
+        assert outside not in deps, outside

@@ -13,12 +13,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_mj.gait.trajectory import GaitTrajectory
 from biped_mj.robot.model import Biped
+
+if TYPE_CHECKING:  # annotations only (kept out of the kernels' import closure)
+    from biped_mj.gait.trajectory import GaitTrajectory
 
 Array = NDArray[np.float64]
 SampleFn = Callable[[Array], tuple[Array, Array, Array]]
