@@ -11,8 +11,9 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# the committed layout: figures, videos and data in renders/, the report at the top level
 run: $(STAMP)
-	$(VENV)/bin/biped-mj all
+	$(VENV)/bin/biped-mj all --out renders --report REPRODUCTION.md
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest

@@ -1,4 +1,11 @@
-"""Output that is never half-written: files and directories appear complete or not at all."""
+"""Output that is never half-written: files and directories appear complete or not at all.
+
+An output directory (``atomic_dir``) is written whole into a temporary directory beside it and
+then put in place of the old one, so a reused ``--out`` never keeps a previous run's files.
+Only a new or empty directory, or one that a ``biped-mj`` command of the same name wrote (it
+holds the marker file ``OUTPUT_MARKER``), is ever replaced: anything else is refused
+(``check_output_dir``), so ``--out .`` or ``--out ~`` cannot delete a user's files.
+"""
 
 from __future__ import annotations
 
@@ -13,38 +20,160 @@ from typing import Any
 
 import numpy as np
 
+# The file that marks a directory as a biped-mj command's output: {"written_by": "biped-mj
+# <command>"}. Deterministic content (no time stamp), so a committed output directory (renders/)
+# does not change with every run.
+OUTPUT_MARKER = ".biped-mj-output.json"
 
-def check_writable_dir(out: str | os.PathLike[str]) -> Path:
-    """Return ``out`` as a Path if it can be created or written as a directory, else raise."""
-    path = Path(out)
+
+def _given(out: str | os.PathLike[str], what: str) -> str:
+    text = os.fspath(out)
+    if not str(text).strip():
+        raise ValueError(f"{what} {str(text)!r} is not allowed; allowed: a non-empty path")
+    return str(text)
+
+
+def check_writable_dir(out: str | os.PathLike[str], what: str = "--out") -> Path:
+    """Return ``out`` as a Path if it can be created or written as a directory, else raise a
+    one-line ValueError (``what`` names the option in it)."""
+    text = _given(out, what)
+    path = Path(text)
     if path.exists() and not path.is_dir():
-        raise ValueError(f"--out {str(path)!r} exists and is not a directory")
+        raise ValueError(f"{what} {text!r} exists and is not a directory; allowed: a directory")
     parent = path if path.exists() else path.parent
-    while not parent.exists():
+    while not parent.exists() and not parent.is_symlink():
         parent = parent.parent
     if not parent.is_dir():
-        raise ValueError(f"--out {str(path)!r} is not writable ({parent} is not a directory)")
+        raise ValueError(f"{what} {text!r} is not writable ({parent} is not a directory)")
     if not os.access(parent, os.W_OK):
-        raise ValueError(f"--out {str(path)!r} is not writable (no write permission on {parent})")
+        raise ValueError(f"{what} {text!r} is not writable (no write permission on {parent})")
+    return path
+
+
+def check_writable_file(path: str | os.PathLike[str], what: str = "--out",
+                        suffix: str | None = None) -> Path:
+    """Return ``path`` as a Path if a file can be written there (its directory exists, or can be
+    created, and is writable; ``path`` is not a directory; it ends in ``suffix`` when given),
+    else raise a one-line ValueError."""
+    text = _given(path, what)
+    p = Path(text)
+    if suffix is not None and (p.suffix.lower() != suffix or p.name.lower() == suffix):
+        raise ValueError(f"{what} {text!r} is not allowed; allowed: a file name ending in "
+                         f"{suffix} (e.g. name{suffix})")
+    if p.is_dir():
+        raise ValueError(f"{what} {text!r} is a directory; allowed: a file path")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ValueError(f"{what} {text!r} is not writable (no write permission on the file)")
+    parent = p.parent
+    while not parent.exists() and not parent.is_symlink():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{what} {text!r} is not writable ({parent} is not a directory)")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{what} {text!r} is not writable (no write permission on {parent})")
+    return p
+
+
+def _marker(owner: str) -> dict[str, str]:
+    return {"written_by": f"biped-mj {owner}"}
+
+
+def check_output_dir(out: str | os.PathLike[str], owner: str, what: str = "--out") -> Path:
+    """``check_writable_dir``, and ``out`` may be replaced: it does not exist, is empty, or holds
+    the ``OUTPUT_MARKER`` of ``biped-mj <owner>``; it does not contain the working directory."""
+    path = check_writable_dir(out, what)
+    text = os.fspath(out)
+    if not path.is_dir():
+        return path
+    real = Path(os.path.realpath(path))
+    cwd = Path.cwd().resolve()
+    if real == cwd or real in cwd.parents:
+        raise ValueError(f"{what} {text!r} contains the working directory and would be "
+                         "replaced; allowed: a directory outside it")
+    entries = list(path.iterdir())
+    if not entries:
+        return path
+    marker = path / OUTPUT_MARKER
+    try:
+        found = json.loads(marker.read_text()) if marker.is_file() else None
+    except (OSError, ValueError):
+        found = None
+    if found != _marker(owner):
+        whose = (f"it holds the output of {found.get('written_by')!r}"
+                 if isinstance(found, dict) and found.get("written_by") else
+                 f"not a biped-mj {owner} output (no {OUTPUT_MARKER})")
+        raise ValueError(
+            f"{what} {text!r} is a non-empty directory, {whose}; allowed: a new or empty "
+            f"directory, or one `biped-mj {owner}` wrote (its contents are replaced)"
+        )
     return path
 
 
 @contextmanager
-def atomic_dir(out: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary directory beside ``out``; on success its files move into ``out``.
+def atomic_dir(out: str | os.PathLike[str], owner: str = "output") -> Iterator[Path]:
+    """Yield a temporary directory beside ``out``; on success it replaces ``out`` whole.
 
-    On an exception nothing is left in ``out`` (an existing ``out`` keeps its old content).
+    Replacing, not merging: a reused output directory must not keep files of an earlier run
+    that this one did not write (stale figures or data next to new ones would read as one
+    run). Replacing is only safe for a directory this program wrote, so ``out`` must pass
+    ``check_output_dir(out, owner)`` (new, empty, or marked as ``biped-mj <owner>``'s output);
+    the marker is written into the new directory. The swap is two renames (the old directory
+    aside, the new one in) and then the old one is deleted; on an exception nothing changes
+    in ``out``. ``out`` itself may be a symbolic link to a directory: the directory it points
+    to is replaced, the link kept.
     """
-    path = check_writable_dir(out)
+    check_output_dir(out, owner)
+    path = Path(os.path.realpath(out))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         yield tmp
-        path.mkdir(exist_ok=True)
-        for item in tmp.iterdir():
-            os.replace(item, path / item.name)
+        (tmp / OUTPUT_MARKER).write_text(json.dumps(_marker(owner)) + "\n")
+        umask = os.umask(0)  # mkdtemp makes 0700; give the directory what mkdir would
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        if path.is_dir():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
+            os.replace(path, old)  # onto the empty directory just made
+            try:
+                os.replace(tmp, path)
+            except BaseException:
+                os.replace(old, path)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def inside(path: str | os.PathLike[str], directory: str | os.PathLike[str]) -> Path | None:
+    """``path`` relative to ``directory`` if it lies inside it (after resolving both), else
+    None."""
+    p = Path(os.path.realpath(path))
+    d = Path(os.path.realpath(directory))
+    try:
+        rel = p.relative_to(d)
+    except ValueError:
+        return None
+    return rel if rel.parts else None
+
+
+def no_mujoco_log_file() -> None:
+    """Stop MuJoCo's default log handler from appending to ``MUJOCO_LOG.TXT`` in the working
+    directory (``mjLogConfig.logto_file``, MuJoCo >= 3.10; its console output stays on).
+
+    A run reports MuJoCo's warnings itself (``sim.rules.SimulationError`` names them), so a
+    log file in whatever directory the user happened to be in is only litter. Process-wide, as
+    MuJoCo's log configuration is; a handler installed with ``mujoco.set_mju_user_warning``
+    still takes precedence.
+    """
+    import mujoco
+
+    config = mujoco.MjLogConfig.get()
+    if config.logto_file:
+        config.logto_file = False
+        config.set()
 
 
 def atomic_write(

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_mj.gait.spec import gait_path
+from biped_mj.gait.spec import GaitSpec, gait_path
 from biped_mj.gait.trajectory import GaitTrajectory, load_gait
 from biped_mj.params import PARAMS, Params, check_robot
 from biped_mj.robot.model import JOINT_NAMES, Biped
@@ -210,11 +210,14 @@ def _summary(
 
 
 def analyze(
-    robot: str, gait: str = "paper", n_per_stride: int = DEFAULT_SAMPLES_PER_STRIDE,
-    params: Params = PARAMS,
+    robot: str, gait: str | GaitSpec | GaitTrajectory = "paper",
+    n_per_stride: int = DEFAULT_SAMPLES_PER_STRIDE, params: Params = PARAMS,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Inverse dynamics of ``robot`` along ``gait`` (``paper``, ``consistent`` or a path)
-    over one cycle (two strides).
+    """Inverse dynamics of ``robot`` along ``gait`` over one cycle (two strides).
+
+    ``gait``: ``paper``, ``consistent`` or a gait file's path (loaded and validated), a
+    ``GaitSpec`` in memory (validated here), or a ``GaitTrajectory`` (validated when it was
+    built; it must be for ``robot``, and its own ``params`` are used).
 
     Returns ``(reference, summary)``: ``reference`` has exactly the ``reference.npz`` fields
     (docs/design.md, section 4; ``robot`` a string), ``summary`` the headline numbers with units in
@@ -222,13 +225,24 @@ def analyze(
     """
     check_robot(robot)
     t0 = time.perf_counter()
-    spec = load_gait(gait, robot, params)
-    traj = GaitTrajectory(spec, robot, params, check=False)
+    if isinstance(gait, GaitTrajectory):
+        if gait.robot != robot:
+            raise ValueError(f"gait trajectory {gait.spec.name!r} is for Robot {gait.robot}; "
+                             f"allowed: one for Robot {robot}")
+        traj, params = gait, gait.params
+    elif isinstance(gait, GaitSpec):
+        traj = GaitTrajectory(gait, robot, params)  # validated
+    else:
+        traj = GaitTrajectory(load_gait(gait, robot, params), robot, params, check=False)
+    if isinstance(gait, str):
+        source = str(gait_path(gait, robot))
+    else:
+        source = getattr(traj.spec, "source", None) or f"(in memory: {traj.spec.name})"
     model = Biped(robot, params)
     t = sample_times(traj, n_per_stride)
     w = sample_weights(traj, t)
     d = inverse_dynamics(model, traj, t)
-    summary = _summary(model, traj, d, w, str(gait_path(gait, robot)))
+    summary = _summary(model, traj, d, w, source)
     summary["compute_s"] = time.perf_counter() - t0
     ref = {k: d[k] for k in REFERENCE_FIELDS if k != "robot"}
     ref["robot"] = np.array(robot)

@@ -195,8 +195,9 @@ def render_frames(
 def check_video_path(path: str | os.PathLike[str]) -> Path:
     """``path`` as a Path if it ends in .mp4 and its directory exists and is writable."""
     p = Path(path)
-    if p.suffix.lower() != ".mp4":
-        raise ValueError(f"video path {str(p)!r} is not allowed; allowed: a path ending in .mp4")
+    if p.suffix.lower() != ".mp4":  # also ".mp4" alone: a hidden name with no suffix
+        raise ValueError(f"video path {str(p)!r} is not allowed; allowed: a file name ending "
+                         "in .mp4 (e.g. run.mp4)")
     parent = p.parent
     if not parent.is_dir():
         raise ValueError(f"video path {str(p)!r}: directory {str(parent)!r} does not exist")

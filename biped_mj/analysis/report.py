@@ -1,11 +1,14 @@
 """``REPRODUCTION.md``: each claim of the paper against the project's numbers, with a verdict.
 
 ``write_report`` runs the analysis (``analyze.analyze``) for both robots on the built-in
-``paper`` gait, and on the ``consistent`` gaits where they have been generated, and writes the
-report. Every number in it comes from that run (``biped-mj report`` regenerates it; the figures
-come from ``biped-mj all`` or ``python -m biped_mj.analysis.paper_figures renders``). Later sections are added
-by the caller: ``closed_loop`` (numbers of the MuJoCo runs, per robot) and ``extra_sections``
-(already written markdown).
+``paper`` gait, on its sparse variant (``sparse_variant``, in memory), and on the ``consistent``
+gaits where they have been generated, once per (robot, gait), and writes the report. A caller
+that has already analysed some of them (``biped-mj all``) passes their summaries in
+(``analyses``) and they are not run again. Every number in it comes from those analyses
+(``biped-mj report`` regenerates it; the figures come from ``biped-mj all`` or
+``python -m biped_mj.analysis.paper_figures renders``). Later sections are added by the caller:
+``closed_loop`` (numbers of the MuJoCo runs, per robot) and ``extra_sections`` (already written
+markdown).
 """
 
 from __future__ import annotations
@@ -14,16 +17,15 @@ import copy
 import json
 import math
 import os
-import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from biped_mj.analysis.inverse_dynamics import analyze
-from biped_mj.gait.spec import GAIT_DIR, gait_path, save_gait
-from biped_mj.gait.trajectory import load_gait
+from biped_mj.gait.spec import GAIT_DIR, GaitSpec, gait_path
+from biped_mj.gait.trajectory import GaitTrajectory, load_gait
 from biped_mj.io import atomic_write_text
 from biped_mj.params import PARAMS
 
@@ -67,11 +69,19 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return "\n".join(out)
 
 
-def sparse_variant(keep_every: int = 4) -> Path:
-    """The paper gait with only every ``keep_every``-th breakpoint of each channel (touchdown
-    and toe-off kept): the sparse breakpoint sets of digitised photographs. Written to a
-    temporary file; returns its path."""
-    spec = load_gait("paper", "I")
+Analyses = Mapping[tuple[str, str], dict[str, Any]]  # (robot, gait name) -> analyze's summary
+SPARSE = "paper, sparse"  # the key of the sparse variant in ``Analyses``
+
+
+def sparse_variant(keep_every: int = 4, spec: GaitSpec | None = None) -> GaitSpec:
+    """The paper gait (or ``spec``) with only every ``keep_every``-th breakpoint of each
+    channel (touchdown and toe-off kept): the sparse breakpoint sets of digitised photographs.
+    A new ``GaitSpec`` in memory.
+
+    Not a valid gait, on purpose: without the dense breakpoints the splines move the toe off the
+    ground inside the stance (the spikes this variant shows), which ``gait.trajectory.validate``
+    refuses. ``report_text`` analyses it as an unchecked ``GaitTrajectory``."""
+    spec = load_gait("paper", "I") if spec is None else spec
     sparse = copy.deepcopy(spec)
     events = np.array([0.0, spec.stance_s, spec.stride_s, spec.stride_s + spec.stance_s])
     for ch in sparse.channels.values():
@@ -80,9 +90,7 @@ def sparse_variant(keep_every: int = 4) -> Path:
         for k in ch:
             ch[k] = ch[k][keep]
     sparse.name = f"paper, every {keep_every}th breakpoint"
-    fd, tmp = tempfile.mkstemp(prefix="paper_sparse_", suffix=".json")
-    os.close(fd)
-    return save_gait(sparse, tmp)
+    return sparse
 
 
 def _verdict_ratio(ours: float, paper: float, tol: float = 0.15) -> str:
@@ -218,11 +226,15 @@ def _robot_table(s: dict[str, dict[str, Any]]) -> str:
     return _table(["Quantity"] + [f"Robot {r}" for r in robots], rows)
 
 
-def _consistent_section() -> tuple[str, dict[str, dict[str, Any]]]:
+def _consistent_section(
+    analyses: Analyses | None = None,
+) -> tuple[str, dict[str, dict[str, Any]]]:
     found: dict[str, dict[str, Any]] = {}
     missing = []
     for r in ("I", "II"):
-        if gait_path("consistent", r).exists():
+        if analyses and (r, "consistent") in analyses:
+            found[r] = analyses[(r, "consistent")]
+        elif gait_path("consistent", r).exists():
             found[r] = analyze(r, "consistent")[1]
         else:
             missing.append(r)
@@ -231,8 +243,9 @@ def _consistent_section() -> tuple[str, dict[str, dict[str, Any]]]:
         lines.append(
             "The consistent gait file is not generated for Robot " + " and ".join(missing)
             + f" ({', '.join(str(GAIT_DIR / f'consistent_{r.lower()}.json') for r in missing)} "
-            "missing): `biped-mj gait optimize --robot R` writes it, and `biped-mj report` then "
-            "adds its numbers here.")
+            "missing): `biped-mj gait optimize --robot R --out "
+            "biped_mj/gait/builtin/consistent_r.json --overwrite-builtin` writes it, and "
+            "`biped-mj report` then adds its numbers here.")
         lines.append("")
     if found:
         lines.append(
@@ -280,17 +293,18 @@ def _closed_loop_section(closed_loop: dict[str, Any] | None) -> str:
 def report_text(
     closed_loop: dict[str, Any] | None = None,
     extra_sections: Sequence[tuple[str, str]] = (),
+    analyses: Analyses | None = None,
 ) -> str:
-    """The report as markdown (runs the analyses; a few seconds)."""
-    res = {r: analyze(r, "paper") for r in ("I", "II")}
-    s = {r: v[1] for r, v in res.items()}
-    sparse_path = sparse_variant()
-    try:
-        sp = {r: analyze(r, str(sparse_path))[1] for r in ("I", "II")}
-    finally:
-        sparse_path.unlink(missing_ok=True)
-    consistent, _ = _consistent_section()
+    """The report as markdown. Runs each analysis it needs once, except those given in
+    ``analyses`` (summaries by (robot, gait): ``"paper"``, ``SPARSE``, ``"consistent"``)."""
+    given = analyses or {}
     spec = load_gait("paper", "I")
+    s = {r: given[(r, "paper")] if (r, "paper") in given else analyze(r, "paper")[1]
+         for r in ("I", "II")}
+    sparse = sparse_variant(spec=spec)
+    sp = {r: given[(r, SPARSE)] if (r, SPARSE) in given
+          else analyze(r, GaitTrajectory(sparse, r, check=False))[1] for r in ("I", "II")}
+    consistent, _ = _consistent_section(given)
     run = PARAMS.run
     parts = [
         "# Reproduction of the paper's claims",
@@ -376,7 +390,8 @@ def report_text(
         "biped-mj report                                   # this file",
         "biped-mj analyze --robot I --gait paper --out out/I --figures",
         "biped-mj analyze --robot II --gait paper --out out/II --figures",
-        "python -m biped_mj.analysis.paper_figures renders                # Figs 4-13, comparison, sticks",
+        "python -m biped_mj.analysis.paper_figures renders"
+        "                # Figs 4-13, comparison, sticks",
         "python -m biped_mj.gait.spec                           # rewrites gaits/paper.json",
         "```",
         "",
@@ -385,13 +400,15 @@ def report_text(
 
 
 def write_report(
-    path: str | os.PathLike[str] = "REPRODUCTION.md",
+    path: str | os.PathLike[str],
     closed_loop: dict[str, Any] | None = None,
     extra_sections: Sequence[tuple[str, str]] = (),
+    analyses: Analyses | None = None,
 ) -> Path:
-    """Regenerate ``REPRODUCTION.md`` (atomic write); returns its path.
+    """Write the report to ``path`` (atomic write; nothing else is written); returns the path.
 
     ``closed_loop``: per robot, the closed-loop run's headline numbers (units in the keys);
-    ``extra_sections``: (title, markdown) pairs appended before the human reference values.
+    ``extra_sections``: (title, markdown) pairs appended before the human reference values;
+    ``analyses``: summaries the caller already has (``report_text``), not computed again.
     """
-    return atomic_write_text(path, report_text(closed_loop, extra_sections))
+    return atomic_write_text(path, report_text(closed_loop, extra_sections, analyses))

@@ -2,7 +2,7 @@
 
 Each subcommand parses its arguments here and calls one library function. Bad input raises
 ``UsageError`` (or ``ValueError`` from the library's validation); ``main`` prints it as one line
-and exits with status 2, with no traceback.
+and exits with status 2, with no traceback. Without a subcommand it prints the help.
 """
 
 from __future__ import annotations
@@ -16,19 +16,59 @@ class UsageError(Exception):
     """A bad value given on the command line: printed as one line, exit status 2."""
 
 
-def _positive_int(text: str) -> int:
+STRIDES_MAX = 10_000  # = app.commands.STRIDES_MAX (not imported: --help stays fast)
+SEED_MAX = 2**32 - 1  # = app.commands.SEED_MAX
+
+
+def _int_in(lo: int, hi: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(
+                f"invalid value {text!r}; allowed: an integer in {lo}..{hi}"
+            )
+        return value
+
+    return parse
+
+
+def _path(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"invalid value {text!r}; allowed: a non-empty path")
+    return text
+
+
+def _version() -> str:
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"invalid value {text!r}: expected a positive integer"
-        ) from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"invalid value {text!r}: expected a positive integer")
-    return value
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("biped_mj")
+    except (ImportError, PackageNotFoundError):
+        import biped_mj
+
+        return biped_mj.__version__
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Each option's default at the end of its help line, where it has one worth showing."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if ("%(default)" not in text and action.option_strings and not action.required
+                and action.default is not None and action.default is not False
+                and action.default is not argparse.SUPPRESS):
+            text += " (default: %(default)s)"
+        return text
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
     def error(self, message: str) -> None:  # one line, status 2
         raise UsageError(f"{self.prog}: {message}")
 
@@ -62,15 +102,16 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
-    from biped_mj.analysis.report import write_report
+    from biped_mj.app.commands import report_cmd
 
-    print(f"wrote {write_report(args.out)}")
+    report_cmd(out=args.out)
 
 
 def _cmd_gait(args: argparse.Namespace) -> None:
     from biped_mj.app.commands import optimize_cmd
 
-    optimize_cmd(robot=args.robot, start=args.start, out=args.out, quick=args.quick)
+    optimize_cmd(robot=args.robot, start=args.start, out=args.out, quick=args.quick,
+                 overwrite_builtin=args.overwrite_builtin)
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
@@ -88,15 +129,23 @@ def _cmd_stability(args: argparse.Namespace) -> None:
     stability_cmd(robot=args.robot, gait=args.gait, out=args.out)
 
 
+def _cmd_view(args: argparse.Namespace) -> None:
+    from biped_mj.app.commands import view_cmd
+
+    view_cmd(robot=args.robot, gait=args.gait, seed=args.seed)
+
+
 def _cmd_all(args: argparse.Namespace) -> None:
     from biped_mj.app.mainjob import main_job
 
-    main_job(out=args.out, strides=args.strides)
+    main_job(out=args.out, strides=args.strides, report=args.report)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``biped-mj`` argument parser."""
-    p = _Parser(prog="biped-mj", description=__doc__.splitlines()[0])
+    p = _Parser(prog="biped-mj", description=__doc__.splitlines()[0].replace("``", ""))
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}",
+                   help="print the package version and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
 
     def add(name: str, handler: Handler, help_text: str) -> argparse.ArgumentParser:
@@ -107,6 +156,10 @@ def build_parser() -> argparse.ArgumentParser:
     def robot_arg(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--robot", required=True, choices=("I", "II"), help="robot I or II")
 
+    out_dir_help = ("output directory (created; an earlier output of the same command there is "
+                    "replaced whole; any other non-empty directory is refused)")
+    strides_help = f"strides to run, 1..{STRIDES_MAX}"
+
     add("models", _cmd_models, "print each model's links, masses, joints and actuators")
     add("mjcf", _cmd_mjcf, "regenerate mjcf/robot_i.xml and mjcf/robot_ii.xml from the table")
     sp = add("bench", _cmd_bench, "benchmarks, as ratios against MuJoCo in the same run")
@@ -115,51 +168,84 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("analyze", _cmd_analyze, "inverse dynamics along a gait: reference.npz, summary")
     robot_arg(sp)
     sp.add_argument("--gait", default="paper", help="paper, consistent, or a gait JSON file")
-    sp.add_argument("--out", required=True, help="output directory")
+    sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
     sp.add_argument("--figures", action="store_true", help="also write the figures into --out")
 
     sp = add("report", _cmd_report, "regenerate REPRODUCTION.md")
-    sp.add_argument("--out", default="REPRODUCTION.md", help="report path")
+    sp.add_argument("--out", default="REPRODUCTION.md", type=_path,
+                    help="the report file, the only file written")
 
     sp = add("gait", _cmd_gait, "gait tools: `gait optimize` regenerates a consistent gait")
-    sp.add_argument("action", choices=("optimize",))
+    sp.add_argument("action", choices=("optimize",), help="optimize: the only action")
     robot_arg(sp)
-    sp.add_argument("--from", dest="start", default="paper", help="paper or a gait JSON file")
-    sp.add_argument("--out", default=None, help="gait file to write (default: the built-in)")
+    sp.add_argument("--from", dest="start", default="paper",
+                    help="starting gait: paper or a gait JSON file")
+    sp.add_argument("--out", required=True, type=_path,
+                    help="the .json gait file to write (never the built-in one unless "
+                    "--overwrite-builtin)")
+    sp.add_argument("--overwrite-builtin", action="store_true",
+                    help="allow --out inside the package's built-in gait directory: the "
+                    "maintainers' way to regenerate the shipped gait, e.g. --out "
+                    "biped_mj/gait/builtin/consistent_i.json")
     sp.add_argument("--quick", action="store_true", help="few iterations (for tests)")
 
     sp = add("run", _cmd_run, "closed-loop run in MuJoCo: rollout.npz, summary.json")
     robot_arg(sp)
     sp.add_argument("--gait", default="consistent", help="consistent, paper or a gait JSON file")
-    sp.add_argument("--strides", type=_positive_int, default=20, help="strides to run")
-    sp.add_argument("--out", required=True, help="output directory")
-    sp.add_argument("--push", default=None, help="stride=K,impulse_x=P[,impulse_z=P] (N s)")
-    sp.add_argument("--seed", type=int, default=0, help="seed of the initial perturbation")
-    sp.add_argument("--video", default=None, help="also render an mp4 to this path")
+    sp.add_argument("--strides", type=_int_in(1, STRIDES_MAX), default=20, help=strides_help)
+    sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
+    sp.add_argument("--push", default=None,
+                    help="a torso push stride=K,impulse_x=P[,impulse_z=P]: impulses P in N s "
+                    "at the flight apex of stride K (counted from 0, below --strides)")
+    sp.add_argument("--seed", type=_int_in(0, SEED_MAX), default=0,
+                    help=f"seed of the start's joint-rate perturbation (N(0, 0.02 rad/s) per "
+                    f"joint; see sim.rules.START_RATE_NOISE), 0..{SEED_MAX}")
+    sp.add_argument("--video", default=None,
+                    help="also render an mp4 (a file name ending in .mp4; may be inside --out)")
 
     sp = add("stability", _cmd_stability, "Floquet multipliers of the stride return map")
     robot_arg(sp)
     sp.add_argument("--gait", default="consistent", help="consistent or a gait JSON file")
-    sp.add_argument("--out", required=True, help="output directory")
+    sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
+
+    sp = add("view", _cmd_view, "the closed loop in MuJoCo's interactive viewer, in real time "
+             "(needs a display)")
+    robot_arg(sp)
+    sp.add_argument("--gait", default="consistent", help="consistent, paper or a gait JSON file")
+    sp.add_argument("--seed", type=_int_in(0, SEED_MAX), default=0,
+                    help=f"seed of the start's joint-rate perturbation, 0..{SEED_MAX}")
 
     sp = add("all", _cmd_all, "the main job: both robots, gaits, runs, figures, videos, report")
-    sp.add_argument("--out", default="renders", help="directory for figures and videos")
-    sp.add_argument("--strides", type=_positive_int, default=20, help="strides per run")
+    sp.add_argument("--out", default="renders", type=_path,
+                    help="directory of every file written: figures, videos, data/ and "
+                    "REPRODUCTION.md (replaced whole; see the other commands' --out)")
+    sp.add_argument("--report", default=None, type=_path,
+                    help="write the report here instead of --out/REPRODUCTION.md (make run: "
+                    "--out renders --report REPRODUCTION.md)")
+    sp.add_argument("--strides", type=_int_in(1, STRIDES_MAX), default=20,
+                    help=f"strides per run, 4..{STRIDES_MAX} (the first 3 settle)")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``biped-mj``; returns the exit status."""
+    from biped_mj.io import no_mujoco_log_file
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            args = parser.parse_args(["all", *(argv or [])])
+            parser.print_help()
+            return 0
+        no_mujoco_log_file()
         args.handler(args)
-    except (UsageError, ValueError, FileNotFoundError, PermissionError, IsADirectoryError) as e:
+    except SystemExit as e:  # --help, --version
+        return e.code if isinstance(e.code, int) else 0 if e.code is None else 2
+    except (UsageError, ValueError, FileNotFoundError, PermissionError, IsADirectoryError,
+            NotADirectoryError, FileExistsError) as e:
         print(f"biped-mj: error: {e}", file=sys.stderr)
         return 2
-    except RuntimeError as e:  # a MuJoCo instability (rollout.SimulationError) and the like
+    except (RuntimeError, OSError) as e:  # a MuJoCo instability (SimulationError), disk full...
         print(f"biped-mj: error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -1,6 +1,10 @@
 """One function per ``biped-mj`` subcommand: validate the arguments, call the library, write
 the outputs atomically, print one line. ``biped_mj.app.cli`` parses the command line into
 these calls; a notebook can call them (or, better, the library functions they call) directly.
+
+Every argument is checked before any work starts (and before the slow imports), so bad input
+costs nothing and leaves nothing behind. An output directory is replaced whole
+(``biped_mj.io.atomic_dir``: new, empty, or an earlier output of the same command only).
 """
 
 from __future__ import annotations
@@ -10,13 +14,53 @@ from pathlib import Path
 
 import numpy as np
 
-from biped_mj.io import atomic_dir, check_writable_dir, write_json, write_npz
+from biped_mj.io import (
+    atomic_dir,
+    check_output_dir,
+    check_writable_file,
+    inside,
+    no_mujoco_log_file,
+    write_json,
+    write_npz,
+)
 from biped_mj.params import check_robot
-from biped_mj.sim.rules import Push
+from biped_mj.sim.rules import START_RATE_NOISE, Push
+
+STRIDES_MAX = 10_000  # strides of one run: about 80 min simulated, minutes of wall time
+SEED_MAX = 2**32 - 1  # seeds allowed: 0..SEED_MAX (numpy's default_rng takes more; 32 bits
+# are plenty, and a range that every tool can store keeps a summary's seed reproducible)
+SEED_HELP = (
+    f"seed of the start's joint-rate perturbation (N(0, {START_RATE_NOISE:g} rad/s) per joint; "
+    "see sim.rules.START_RATE_NOISE)"
+)
+
+no_mujoco_log_file()  # MuJoCo's warnings go to the console and into SimulationError only
 
 
-def parse_push(text: str | None) -> Push | None:
-    """Parse ``stride=K,impulse_x=P[,impulse_z=P]``; one-line ValueError when malformed."""
+def check_strides(strides: object, what: str = "--strides", least: int = 1) -> int:
+    """``strides`` if it is an integer in ``least``..``STRIDES_MAX``, else a one-line
+    ValueError."""
+    if isinstance(strides, bool) or not isinstance(strides, int | np.integer) or not (
+        least <= strides <= STRIDES_MAX
+    ):
+        raise ValueError(f"{what} {strides!r} is not allowed; allowed: an integer in "
+                         f"{least}..{STRIDES_MAX}")
+    return int(strides)
+
+
+def check_seed(seed: object) -> int:
+    """``seed`` if it is an integer in 0..``SEED_MAX``, else a one-line ValueError."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
+        0 <= seed <= SEED_MAX
+    ):
+        raise ValueError(f"--seed {seed!r} is not allowed; allowed: an integer in 0..{SEED_MAX}"
+                         " (2**32 - 1)")
+    return int(seed)
+
+
+def parse_push(text: str | None, strides: int | None = None) -> Push | None:
+    """Parse ``stride=K,impulse_x=P[,impulse_z=P]``; one-line ValueError when malformed, when a
+    key repeats, or when K is not a stride of the run (0..``strides`` - 1, when given)."""
     if text is None:
         return None
     allowed = "stride=K,impulse_x=P[,impulse_z=P] with K a non-negative integer, P in N s"
@@ -25,6 +69,9 @@ def parse_push(text: str | None) -> Push | None:
         key, sep, value = part.partition("=")
         if not sep or key.strip() not in ("stride", "impulse_x", "impulse_z"):
             raise ValueError(f"malformed --push {text!r}: expected {allowed}")
+        if key.strip() in fields:
+            raise ValueError(f"malformed --push {text!r}: {key.strip()} given twice; expected "
+                             f"{allowed}, each key once")
         fields[key.strip()] = value.strip()
     if "stride" not in fields or "impulse_x" not in fields:
         raise ValueError(f"malformed --push {text!r}: expected {allowed}")
@@ -36,19 +83,46 @@ def parse_push(text: str | None) -> Push | None:
         raise ValueError(f"malformed --push {text!r}: expected {allowed}") from None
     if stride < 0 or not np.isfinite([ix, iz]).all():
         raise ValueError(f"malformed --push {text!r}: expected {allowed}")
+    if strides is not None and stride >= strides:
+        raise ValueError(f"--push {text!r}: stride {stride} is never reached in a run of "
+                         f"{strides} strides; allowed: stride=0..{strides - 1}")
     return Push(stride, ix, iz)
+
+
+def check_video(video: str | os.PathLike[str] | None,
+                out: str | os.PathLike[str]) -> Path | None:
+    """Check ``--video`` before any work: a file name ending in .mp4, either inside ``out``
+    (returned relative to it: it is written into the new ``out`` before that is put in place)
+    or in an existing writable directory elsewhere (returns None)."""
+    from biped_mj.analysis.render import check_video_path
+
+    if video is None:
+        return None
+    text = os.fspath(video)
+    p = Path(text)
+    if not text.strip() or p.suffix.lower() != ".mp4":
+        raise ValueError(f"--video {text!r} is not allowed; allowed: a file name ending in "
+                         ".mp4 (e.g. run.mp4)")
+    if os.path.realpath(p) == os.path.realpath(out) or inside(out, p) is not None:
+        raise ValueError(f"--video {text!r} is --out or above it; allowed: a file inside "
+                         "--out or elsewhere")
+    rel = inside(p, out)
+    if rel is None:
+        check_video_path(p)
+    return rel
 
 
 def analyze_cmd(robot: str, gait: str, out: str | os.PathLike[str], figures: bool) -> Path:
     """``biped-mj analyze``: write ``reference.npz`` and ``summary.json`` (and, with
-    ``figures``, the robot's figures) into ``out``; nothing is left there on failure."""
+    ``figures``, the robot's figures) into ``out`` (replacing an earlier ``analyze`` output
+    there); nothing changes there on failure."""
+    check_robot(robot)
+    check_output_dir(out, "analyze")
     from biped_mj.analysis.inverse_dynamics import analyze
     from biped_mj.analysis.paper_figures import robot_figures
 
-    check_robot(robot)
-    check_writable_dir(out)
     ref, summary = analyze(robot, gait)
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "analyze") as tmp:
         write_npz(tmp / "reference.npz", **ref)
         write_json(tmp / "summary.json", summary)
         if figures:
@@ -63,15 +137,42 @@ def analyze_cmd(robot: str, gait: str, out: str | os.PathLike[str], figures: boo
     return Path(out)
 
 
-def optimize_cmd(robot: str, start: str, out: str | None, quick: bool = False) -> Path:
-    """``biped-mj gait optimize``: write the consistent gait of ``robot`` (atomically)."""
-    from biped_mj.gait import optimize as opt
-    from biped_mj.gait.spec import GAIT_DIR, save_gait
+def report_cmd(out: str | os.PathLike[str] = "REPRODUCTION.md") -> Path:
+    """``biped-mj report``: write the report to the file ``out``, the only file written
+    (checked before the analyses run)."""
+    path = check_writable_file(out, "--out")
+    from biped_mj.analysis.report import write_report
+
+    written = write_report(path)
+    print(f"wrote {written}")
+    return written
+
+
+def optimize_cmd(
+    robot: str, start: str, out: str | os.PathLike[str], quick: bool = False,
+    overwrite_builtin: bool = False,
+) -> Path:
+    """``biped-mj gait optimize``: write the consistent gait of ``robot`` to the .json file
+    ``out`` (atomically).
+
+    The package's built-in gaits (``gait.spec.GAIT_DIR``) are data that every run uses: an
+    ``out`` inside that directory is refused unless ``overwrite_builtin`` (the maintainers'
+    way to regenerate the shipped gait)."""
+    from biped_mj.gait.spec import GAIT_DIR
 
     check_robot(robot)
-    path = Path(out) if out else GAIT_DIR / f"consistent_{robot.lower()}.json"
-    if path.suffix != ".json":
-        raise ValueError(f"--out {str(path)!r} must be a .json gait file")
+    if out is None:
+        raise ValueError("--out is required: the .json gait file to write")
+    path = check_writable_file(out, "--out", suffix=".json")
+    if inside(path, GAIT_DIR) is not None and not overwrite_builtin:
+        raise ValueError(
+            f"--out {os.fspath(out)!r} is inside the package's built-in gait directory "
+            f"{str(GAIT_DIR)!r}; allowed: a path elsewhere, or --overwrite-builtin to "
+            "regenerate the shipped gait"
+        )
+    from biped_mj.gait import optimize as opt
+    from biped_mj.gait.spec import save_gait
+
     x0 = opt.starting_knots(robot, start)
     if opt.ROBOT_METHOD[robot] == "slsqp":
         res = opt.optimize_gait_slsqp(
@@ -100,44 +201,78 @@ def run_cmd(
     robot: str, gait: str, strides: int, out: str, push: str | None, seed: int,
     video: str | None,
 ) -> dict:
-    """``biped-mj run``: validate everything first, then simulate, then write atomically."""
-    from biped_mj.analysis.render import check_video_path, render_rollout
+    """``biped-mj run``: validate everything first, then simulate, then write atomically.
+
+    ``out`` (``rollout.npz``, ``summary.json``) replaces an earlier ``run`` output there;
+    ``video`` may lie inside ``out`` (it is rendered into the new directory before that is put
+    in place) or in an existing directory elsewhere."""
+    check_robot(robot)
+    check_strides(strides)
+    check_seed(seed)
+    p = parse_push(push, strides)
+    check_output_dir(out, "run")
+    video_in_out = check_video(video, out)
+    from biped_mj.analysis.render import render_rollout
     from biped_mj.gait.trajectory import load_trajectory
     from biped_mj.sim.rollout import simulate
 
-    check_robot(robot)
-    p = parse_push(push)
-    check_writable_dir(out)
-    if video is not None:
-        check_video_path(video)
     traj = load_trajectory(gait, robot)  # validated once, here
     ro = simulate(robot, traj, strides, p, seed)
     ro.summary["gait"] = gait
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "run") as tmp:
         write_npz(tmp / "rollout.npz", **ro.arrays, robot=np.array(robot))
         write_json(tmp / "summary.json", ro.summary)
-    if video is not None:
-        render_rollout(ro, video)
-    s = ro.summary
-    print(
-        f"robot {robot}: {s['strides_completed']} strides, fell={s['fell']}"
-        f"{' (' + s['fall_reason'] + ')' if s['fell'] else ''}, "
-        f"speed {s.get('speed_mps', float('nan')):.3f} m/s -> {out}"
-    )
-    return s
+        if video is not None:
+            target = tmp / video_in_out if video_in_out is not None else Path(video)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            render_rollout(ro, target)
+    print(run_line(ro.summary, out))
+    return ro.summary
+
+
+def run_line(s: dict, out: str | os.PathLike[str]) -> str:
+    """The line ``biped-mj run`` prints; a fall says FELL, at which stride (counted from 0, as
+    ``--push`` counts them) and why."""
+    robot, done, asked = s["robot"], s["strides_completed"], s["strides_requested"]
+    v = s.get("speed_mps")
+    speed = (f"speed {v:.3f} m/s" if isinstance(v, float | int) and np.isfinite(v)
+             else "no steady speed")
+    if s["fell"]:
+        head = (f"robot {robot}: FELL at stride {done} ({s['fall_reason']}); {done} of {asked} "
+                "strides completed")
+    elif done < asked:
+        head = f"robot {robot}: STOPPED at the time limit; {done} of {asked} strides completed"
+    else:
+        head = f"robot {robot}: {done} of {asked} strides completed"
+    return f"{head}, {speed} -> {os.fspath(out)}"
 
 
 def stability_cmd(robot: str, gait: str, out: str) -> dict:
-    """``biped-mj stability``: write stability.json into ``out``."""
+    """``biped-mj stability``: write stability.json into ``out`` (replacing an earlier
+    ``stability`` output there); every argument is checked before the slow import."""
+    check_robot(robot)
+    check_output_dir(out, "stability")
     from biped_mj.analysis.stability import floquet
 
-    check_robot(robot)
-    check_writable_dir(out)
     result = floquet(robot, gait)
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "stability") as tmp:
         write_json(Path(tmp) / "stability.json", result)
     print(
         f"robot {robot}: largest |Floquet multiplier| = {result['max_abs_multiplier']:.3f} "
         f"({'stable' if result['stable'] else 'UNSTABLE'}) -> {out}/stability.json"
     )
     return result
+
+
+def view_cmd(robot: str, gait: str = "consistent", seed: int = 0) -> None:
+    """``biped-mj view``: the closed loop of ``robot`` on ``gait`` in MuJoCo's interactive
+    viewer, in real time, until the window is closed (``analysis.viewer``). Where no display
+    exists it refuses (``ViewerUnavailable``, a ValueError: one line, exit status 2) before
+    anything is loaded."""
+    from biped_mj.analysis.viewer import check_display, view_closed_loop
+
+    check_robot(robot)
+    check_display()
+    run = view_closed_loop(robot, gait, seed=seed)
+    fell = f", fell: {run.fall}" if run.fall else ""
+    print(f"robot {robot}: viewed {run.sim_time:.1f} s of the closed loop{fell}")

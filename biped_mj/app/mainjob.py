@@ -4,24 +4,39 @@ For each robot: the paper gait and the shipped consistent gait through the analy
 dynamics (``analyze``), a closed-loop run of the consistent gait in MuJoCo, its video and
 figures, and runs with torso pushes of ``PUSHES`` N s at stride ``PUSH_STRIDE`` (a
 push-recovery figure); then the paper figures and ``REPRODUCTION.md`` with the closed-loop
-numbers. Outputs
-go to ``out`` (default ``renders/``); per-robot data (reference.npz, rollout.npz, summary.json)
-to ``out/data/robot_<r>/``.
+numbers.
+
+Every file goes into ``out`` (default ``renders/``), which is replaced whole
+(``biped_mj.io.atomic_dir``: a new or empty directory, or an earlier ``biped-mj all`` output):
+the figures and videos at its top, per-robot data (reference.npz, rollout.npz, summary.json) in
+``out/data/robot_<r>/``, and the report as ``out/REPRODUCTION.md`` unless ``report`` names
+another path (``make run``: ``--out renders --report REPRODUCTION.md``, the committed layout;
+the report links no files, so its place does not matter to its text).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from biped_mj.io import atomic_dir, write_json, write_npz
+from biped_mj.app.commands import check_strides
+from biped_mj.io import (
+    atomic_dir,
+    check_output_dir,
+    check_writable_file,
+    inside,
+    write_json,
+    write_npz,
+)
 from biped_mj.params import ROBOTS
 
 PUSHES = (-10.0, -5.0, 5.0, 10.0)  # N s, horizontal, on the torso at a flight apex
 PUSH_STRIDE = 10  # the issue's push test: stride 10, speed back within 20 strides
+REPORT_NAME = "REPRODUCTION.md"  # the report's name inside ``out`` by default
 
 
 def report_row(summary: dict[str, Any]) -> dict[str, str]:
@@ -62,8 +77,49 @@ def report_row(summary: dict[str, Any]) -> dict[str, str]:
     return row
 
 
-def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dict[str, Any]:
-    """Run everything; returns the closed-loop report rows (``report_row``) by robot."""
+def check_report_path(
+    report: str | os.PathLike[str] | None, out: str | os.PathLike[str]
+) -> Path | None:
+    """Where the report goes: its path relative to ``out`` when inside it (the default,
+    ``REPORT_NAME``), or None when ``report`` is a writable file path elsewhere."""
+    if report is None:
+        return Path(REPORT_NAME)
+    text = os.fspath(report)
+    check_writable_file(text, "--report")
+    if os.path.realpath(text) == os.path.realpath(out) or inside(out, text) is not None:
+        raise ValueError(f"--report {text!r} is --out or above it; allowed: a file inside "
+                         "--out or elsewhere")
+    return inside(text, out)
+
+
+def main_job(
+    out: str | os.PathLike[str] = "renders", strides: int = 20, video: bool = True,
+    report: str | os.PathLike[str] | None = None,
+) -> dict[str, Any]:
+    """Run everything into ``out`` (and the report to ``report``, default
+    ``out/REPRODUCTION.md``); returns the closed-loop report rows (``report_row``) by robot.
+    The arguments are checked before any work; ``strides`` must exceed the run's settling
+    strides (``sim.summary.SETTLE_STRIDES``), as the report's closed-loop numbers come from
+    the steady strides after them."""
+    from biped_mj.sim.summary import SETTLE_STRIDES
+
+    check_strides(strides, least=SETTLE_STRIDES + 1)
+    check_output_dir(out, "all")
+    report_in_out = check_report_path(report, out)
+    with atomic_dir(out, "all") as tmp:
+        closed, report_path = _main_job(tmp, strides, video, report, report_in_out)
+    if report_in_out is not None:
+        report_path = Path(out) / report_in_out
+    print(f"wrote {report_path}, figures and data in {os.fspath(out)}")
+    return closed
+
+
+def _main_job(
+    out_dir: Path, strides: int, video: bool, report: str | os.PathLike[str] | None,
+    report_in_out: Path | None,
+) -> tuple[dict[str, Any], Path]:
+    """``main_job``'s work, every file written into ``out_dir`` (the new ``out``) except a
+    report outside it."""
     from biped_mj.analysis.inverse_dynamics import analyze
     from biped_mj.analysis.metrics import cross_check
     from biped_mj.analysis.paper_figures import paper_figures
@@ -77,9 +133,8 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
     from biped_mj.sim.rules import Push
     from biped_mj.sim.summary import stride_speeds
 
-    out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    analyses: dict[tuple[str, str], dict[str, Any]] = {}
     refs: dict[str, Any] = {}
     sums: dict[str, Any] = {}
     closed: dict[str, Any] = {}
@@ -88,6 +143,7 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
         ref, summ = analyze(robot, "paper")
         refs[robot], sums[robot] = ref, summ
         cref, csumm = analyze(robot, "consistent")
+        analyses[(robot, "paper")], analyses[(robot, "consistent")] = summ, csumm
         print(f"robot {robot}: analytic inverse dynamics of the paper and consistent gaits")
         ro = simulate(robot, "consistent", strides=strides, seed=0)
         ro.summary["cross_check"] = cross_check(robot, ro.arrays)
@@ -109,10 +165,10 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
                 else f"{v[-5:].mean():.3f}"
             )
         data = out_dir / "data" / f"robot_{robot.lower()}"
-        with atomic_dir(data) as tmp:
-            write_npz(tmp / "reference.npz", **cref)
-            write_npz(tmp / "rollout.npz", **ro.arrays, robot=np.array(robot))
-            write_json(tmp / "summary.json", ro.summary)
+        data.mkdir(parents=True)
+        write_npz(data / "reference.npz", **cref)
+        write_npz(data / "rollout.npz", **ro.arrays, robot=np.array(robot))
+        write_json(data / "summary.json", ro.summary)
         tracking_figure(ro, out_dir / f"robot_{robot.lower()}_tracking.png")
         measured_vs_analytic_figure(ro, out_dir / f"robot_{robot.lower()}_measured_vs_analytic.png")
         if video:
@@ -127,6 +183,7 @@ def main_job(out: str = "renders", strides: int = 20, video: bool = True) -> dic
         )
     push_recovery_figure(pushed, out_dir / "push_recovery.png", PUSH_STRIDE)
     paper_figures(refs, sums, out_dir)
-    path = write_report("REPRODUCTION.md", closed_loop=closed)
-    print(f"wrote {path} and figures in {out_dir} in {time.perf_counter() - t0:.0f} s")
-    return closed
+    path = out_dir / report_in_out if report_in_out is not None else Path(report)
+    write_report(path, closed_loop=closed, analyses=analyses)
+    print(f"main job done in {time.perf_counter() - t0:.0f} s")
+    return closed, path
