@@ -26,7 +26,7 @@ from numba import njit
 _ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("biped_mj", "controllers")  # the project's top-level packages
 KERNEL_MODULES = (  # every module that defines a cached kernel
-    "biped_mj.sim.rules", "biped_mj.sim.loop", "controllers.kernels", "controllers.fastpath",
+    "biped_mj.sim.loop", "controllers.kernels", "controllers.fastpath",
 )
 _STAMP = "biped_mj_kernels.sha256"
 

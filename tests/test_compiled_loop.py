@@ -20,7 +20,7 @@ import pytest
 
 from biped_mj.sim.loop import has_compiled_loop
 from biped_mj.sim.rollout import ClosedLoop, simulate
-from biped_mj.sim.rules import Push, SimulationError, floor_touch
+from biped_mj.sim.rules import Push, SimulationError
 from controllers.gains import TrackerGains
 from controllers.kernels import new_state
 from controllers.tracker import RunningTracker
@@ -92,49 +92,39 @@ class _Limp:
         return np.zeros(8)
 
 
-def _mujoco_touch(loop: ClosedLoop) -> tuple[np.ndarray, bool]:
-    """Toe contacts and whether any other geom touches the floor, from ``d.contact``."""
-    fg, d = loop.floor_geoms, loop.d
-    touch, other = np.zeros(2, dtype=bool), False
+def _mujoco_limb_contacts(loop: ClosedLoop) -> set[int]:
+    """Robot geoms other than the toes in contact with a world geom, from ``d.contact``."""
+    m, d = loop.m, loop.d
+    toes = {m.geom("toe_l").id, m.geom("toe_r").id}
+    found = set()
     for i in range(d.ncon):
         g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
-        if fg.floor not in (g1, g2):
-            continue
-        g = g2 if g1 == fg.floor else g1
-        if g in fg.ids[:2]:
-            touch[list(fg.ids[:2]).index(g)] = True
-        else:
-            other = True
-    return touch, other
+        for a, b in ((g1, g2), (g2, g1)):
+            if m.geom_bodyid[b] == 0 and m.geom_bodyid[a] != 0 and a not in toes:
+                found.add(a)
+    return found
 
 
 @pytest.mark.parametrize("controller", ["tracker", "limp"])
-def test_floor_rule_equals_mujoco_contacts(controller: str) -> None:
-    """After every ``mj_step1`` the geometric rule finds exactly the floor contacts MuJoCo's
-    collision detection found: toe touch-downs and lift-offs on a run, and the limbs of a
-    robot that collapses."""
+def test_fall_sensors_equal_mujoco_contacts(controller: str) -> None:
+    """After every step the fall sensors (``plant.fall_geoms``, contact sensors against the
+    world body) report exactly the limb contacts in MuJoCo's contact list of that step: none
+    on a run, the limbs of a robot that collapses."""
     factory = None if controller == "tracker" else (lambda model, table, limits: _Limp())
     loop = ClosedLoop("II", "consistent", factory)
     loop.start(0)
     m, d = loop.m, loop.d
-    seen = {"toe": set(), "other": 0}
+    seen = 0
     for _ in range(1200):
-        mujoco.mj_step1(m, d)
-        touch = np.zeros(2, dtype=bool)
-        hit = floor_touch(loop.floor_geoms, d.geom_xpos, d.geom_xmat, touch)
-        ref_touch, ref_other = _mujoco_touch(loop)
-        np.testing.assert_array_equal(touch, ref_touch)
-        assert (hit >= 0) == ref_other
-        seen["toe"].add(tuple(touch))
-        seen["other"] += ref_other
         toe_force = d.sensordata[loop.grf_adr + 2].copy()  # last step's, as the loops hand it over
-        d.ctrl[:] = loop.ctl.control(d.time, d.qpos, d.qvel, toe_force)
-        mujoco.mj_step2(m, d)
-    if controller == "tracker":  # single stance on each toe and flight all occurred
-        assert {(True, False), (False, False), (False, True)} <= seen["toe"]
-        assert seen["other"] == 0
-    else:
-        assert seen["other"] > 0
+        mujoco.mj_step1(m, d)
+        d.ctrl[:] = loop.ctl.control(d.time, d.qpos.copy(), d.qvel.copy(), toe_force)
+        mujoco.mj_step2(m, d)  # contacts of this step's positions; sensors at its acc stage
+        sensed = {int(g) for g, a in zip(loop.fall_geom, loop.fall_adr, strict=True)
+                  if d.sensordata[a] > 0}
+        assert sensed == _mujoco_limb_contacts(loop)
+        seen += bool(sensed)
+    assert (seen == 0) if controller == "tracker" else (seen > 0)
 
 
 def test_compiled_loop_reports_instability(

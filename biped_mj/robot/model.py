@@ -1,9 +1,10 @@
 """The paper's analytic model of both robots: kinematics (Eqs 1, 2, 7) and Lagrangian dynamics.
 
-Paper frame (docs/design.md, section 2): planar, x forward, y up; the angle q_i of link i is measured
-from the vertical, positive counter-clockwise, with unit vector u(q) = (-sin q, cos q) from the
-link's lower end to its upper end. Link 1 is the support foot, 2 and 3 the support shank and
-thigh, 4 and 5 the swing thigh and shank, 6 the swing foot, 7 the torso, 8 and 9 the arms.
+Paper frame (docs/design.md, section 2): planar, x forward, y up; the angle q_i of link i is
+measured from the vertical, positive counter-clockwise, with unit vector u(q) = (-sin q, cos q)
+from the link's lower end to its upper end. Link 1 is the support foot, 2 and 3 the support
+shank and thigh, 4 and 5 the swing thigh and shank, 6 the swing foot, 7 the torso, 8 and 9 the
+arms.
 
 Coordinates are always the flight set of 11 (Eq 7), in this column order::
 

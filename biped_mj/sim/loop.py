@@ -38,7 +38,7 @@ from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from biped_mj.jit import kernel
-from biped_mj.sim.rules import CONTACT_FORCE_MIN, FALL_HIP_HEIGHT, FloorGeoms, floor_touch
+from biped_mj.sim.rules import CONTACT_FORCE_MIN, FALL_HIP_HEIGHT
 from controllers.base import FLIGHT
 from controllers.kernels import control_k, event_room, reference_of, stride_phase_support
 from controllers.tracker import RunningTracker
@@ -112,32 +112,62 @@ def grow_log(log: Log, n: int) -> Log:
 
 
 class Setup(NamedTuple):
-    """Constants of one run's stepping."""
+    """Constants of one run's stepping (``rollout.ClosedLoop`` builds it from the scenario)."""
 
     step1: int  # address of mj_step1 (compiled) or 1 (Python)
     step2: int  # address of mj_step2 (compiled) or 2 (Python)
     model_address: int
     data_address: int
-    floor: FloorGeoms
     grf_adr: IntArray  # (2,): first sensordata index of each toe's force sensor
-    torso: int
+    fall_adr: IntArray  # (k,): sensordata index of each fall sensor (``plant.fall_geoms``)
+    fall_geom: IntArray  # (k,): the geom each fall sensor watches
+    torso: int  # body id whose subtree velocity times the apex (the root: whole robot)
     timestep: float  # s
-    push_stride: int  # -1: no push
-    push_force: Array  # (2,): N, x and z, while the push lasts
-    push_duration: float  # s
+    stance_ref: float  # s, the reference stance (``midstance`` of stride 0)
+    push_stride: IntArray  # (p,): stride of each push
+    push_event: IntArray  # (p,): gait event it is timed from (``PUSH_EVENT_CODES``)
+    push_offset: Array  # (p,): s after the event
+    push_force: Array  # (p, 2): N, world x and z, while the push lasts
+    push_duration: Array  # (p,): s
+    push_body: IntArray  # (p,): body id
+    noisy: bool  # whether ``noise`` rows are added to what the controller sees
+    quantum: Array  # (nq,): encoder quantum of each qpos coordinate (0: exact)
+    delay: int  # physics steps between the true state and what the controller sees
 
 
-# the loop's integer state ``vi``: steps logged, waiting for the push apex, fall (0 none, 1 geom,
-# 2 hip), the geom of a fall, MuJoCo unstable; its float state ``vf``: time, push window
-N_STEPS, APEX_WAIT, FELL, FALL_GEOM, UNSTABLE = range(5)
-TIME, PUSH_T0, PUSH_T1 = range(3)
+PUSH_EVENT_CODES = {"touchdown": 0, "liftoff": 1, "apex": 2, "midstance": 3}
 
 
-def new_loop_state(t: float, push_pending: bool) -> tuple[IntArray, Array]:
-    """``vi``, ``vf`` of a loop starting at time ``t``."""
-    vi = np.zeros(5, dtype=np.int64)
-    vi[APEX_WAIT] = push_pending
-    return vi, np.array([t, np.inf, -np.inf])
+class Sensed(NamedTuple):
+    """What the controller sees, the history that delays it, and the pushes' windows."""
+
+    qpos: Array  # (nq,)
+    qvel: Array  # (nv,)
+    toe_force: Array  # (2,): N
+    history: Array  # (delay + 1, nq + nv + 2): true [qpos, qvel, toe_force], a ring by step
+    noise: Array  # (rows, nq + nv + 2): noise of steps k0 .. k0 + rows - 1 (``vi[NOISE_K0]``)
+    push_window: Array  # (p, 2): s, each push's [start, end) (inf, -inf until timed)
+
+
+def new_sensed(nq: int, nv: int, delay: int, n_push: int) -> Sensed:
+    """Empty sensing buffers and untimed pushes."""
+    window = np.empty((n_push, 2))
+    window[:, 0], window[:, 1] = np.inf, -np.inf
+    return Sensed(np.zeros(nq), np.zeros(nv), np.zeros(2), np.zeros((delay + 1, nq + nv + 2)),
+                  np.zeros((1, nq + nv + 2)), window)
+
+
+# the loop's integer state ``vi``: steps logged, fall (0 none, 1 geom, 2 hip), the geom of a
+# fall, MuJoCo unstable, steps since the start, the step of noise row 0, the stride and phase
+# last seen; its float state ``vf``: time, the current stride's touchdown and lift-off times,
+# the last measured stance
+N_STEPS, FELL, FALL_GEOM, UNSTABLE, K_STEPS, NOISE_K0, PREV_STRIDE, PREV_PHASE = range(8)
+TIME, T_TOUCHDOWN, T_LIFTOFF, LAST_STANCE = range(4)
+
+
+def new_loop_state(t: float, stance_ref: float) -> tuple[IntArray, Array]:
+    """``vi``, ``vf`` of a loop starting at time ``t`` in stance (stride 0's touchdown)."""
+    return np.zeros(8, dtype=np.int64), np.array([t, t, t, stance_ref])
 
 
 @intrinsic
@@ -163,12 +193,11 @@ _control = control_k  # (c, st, t, qpos, qvel, toe_force, ctrl_out) -> None
 _reference = reference_of  # (st) -> (8,) joint reference
 
 
-def _steps(su, v, log, c, st, vi, vf, n_stop, stride_stop, room):  # noqa: ANN001, ANN202
+def _steps(su, v, log, c, st, sn, vi, vf, n_stop, stride_stop, room):  # noqa: ANN001, ANN202
     """Step until ``n_stop`` steps are logged, the stride counter reaches ``stride_stop``,
     the controller's event log has fewer than ``room`` free slots, a fall, or an instability
-    (``vi``, ``vf``: the loop's state, updated in place)."""
-    toe_force = np.zeros(2)
-    touch = np.zeros(2, dtype=np.bool_)
+    (``vi``, ``vf``, ``sn``: the loop's state, updated in place)."""
+    nq, nv = v.qpos.size, v.qvel.size
     ctrl = np.zeros(v.ctrl.size)
     n, t = vi[N_STEPS], vf[TIME]
     fn0, fn1 = su.grf_adr[0] + 2, su.grf_adr[1] + 2
@@ -176,38 +205,93 @@ def _steps(su, v, log, c, st, vi, vf, n_stop, stride_stop, room):  # noqa: ANN00
         stride, phase, _ = _status(st)
         if stride >= stride_stop or _room(st) < room:
             break
-        # a push: at the apex (COM vertical velocity turns negative) of the chosen flight
+        # gait events, from the controller's phase: a touchdown starts a stride
+        if stride != vi[PREV_STRIDE]:
+            vf[T_TOUCHDOWN] = t
+            vi[PREV_STRIDE] = stride
+        if phase != vi[PREV_PHASE]:
+            if phase == FLIGHT:
+                vf[T_LIFTOFF] = t
+                vf[LAST_STANCE] = t - vf[T_TOUCHDOWN]
+            vi[PREV_PHASE] = phase
+        # pushes: each timed once, from its event in its stride
         rising = v.subtree_linvel[su.torso, 2] > 0.0
-        if vi[APEX_WAIT] == 1 and stride == su.push_stride and phase == FLIGHT and not rising:
-            vf[PUSH_T0], vf[PUSH_T1] = t, t + su.push_duration
-            vi[APEX_WAIT] = 0
-        on = vf[PUSH_T0] <= t < vf[PUSH_T1]
+        for p in range(su.push_stride.size):
+            if sn.push_window[p, 0] != np.inf or stride != su.push_stride[p]:
+                continue
+            ev, t_ev = su.push_event[p], -1.0
+            if ev == 0:
+                t_ev = vf[T_TOUCHDOWN]
+            elif ev == 1 and phase == FLIGHT:
+                t_ev = vf[T_LIFTOFF]
+            elif ev == 2 and phase == FLIGHT and not rising:  # apex: COM velocity turns down
+                t_ev = t
+            elif ev == 3:
+                half = 0.5 * (su.stance_ref if stride == 0 else vf[LAST_STANCE])
+                t_ev = vf[T_TOUCHDOWN] + half
+            if t_ev >= 0.0:
+                sn.push_window[p, 0] = t_ev + su.push_offset[p]
+                sn.push_window[p, 1] = sn.push_window[p, 0] + su.push_duration[p]
+        for p in range(su.push_stride.size):
+            v.xfrc_applied[su.push_body[p], 0] = 0.0
+            v.xfrc_applied[su.push_body[p], 2] = 0.0
+        for p in range(su.push_stride.size):
+            if sn.push_window[p, 0] <= t < sn.push_window[p, 1]:
+                v.xfrc_applied[su.push_body[p], 0] += su.push_force[p, 0]
+                v.xfrc_applied[su.push_body[p], 2] += su.push_force[p, 1]
         # contact sensors of the previous step (acceleration stage, so one step old)
-        toe_force[0], toe_force[1] = v.sensordata[fn0], v.sensordata[fn1]
+        f0, f1 = v.sensordata[fn0], v.sensordata[fn1]
         _call_c(su.step1, su.model_address, su.data_address)
-        hit = floor_touch(su.floor, v.geom_xpos, v.geom_xmat, touch)
-        if hit >= 0:
-            vi[FELL], vi[FALL_GEOM] = 1, hit
-            break
         if v.qpos[1] < FALL_HIP_HEIGHT:
             vi[FELL] = 2
             break
+        # what the controller sees: the true state ``delay`` steps ago, noisy, quantised
+        k = vi[K_STEPS]
+        ring = sn.history.shape[0]
+        h = sn.history[k % ring]
+        h[:nq] = v.qpos
+        h[nq : nq + nv] = v.qvel
+        h[nq + nv], h[nq + nv + 1] = f0, f1
+        seen = sn.history[max(k - su.delay, 0) % ring]
+        row = k - vi[NOISE_K0]
+        for i in range(nq):
+            x = seen[i]
+            if su.noisy:
+                x += sn.noise[row, i]
+            if su.quantum[i] > 0.0:
+                x = su.quantum[i] * np.round(x / su.quantum[i])
+            sn.qpos[i] = x
+        for i in range(nv):
+            x = seen[nq + i]
+            if su.noisy:
+                x += sn.noise[row, nq + i]
+            sn.qvel[i] = x
+        for i in range(2):
+            x = seen[nq + nv + i]
+            if su.noisy:
+                x += sn.noise[row, nq + nv + i]
+            sn.toe_force[i] = x
         log.t[n] = t
         log.qpos[n] = v.qpos
         log.qvel[n] = v.qvel
-        _control(c, st, t, v.qpos, v.qvel, toe_force, ctrl)
+        _control(c, st, t, sn.qpos, sn.qvel, sn.toe_force, ctrl)
         v.ctrl[:] = ctrl
-        v.xfrc_applied[su.torso, 0] = su.push_force[0] if on else 0.0
-        v.xfrc_applied[su.torso, 2] = su.push_force[1] if on else 0.0
         _call_c(su.step2, su.model_address, su.data_address)
         t += su.timestep  # MuJoCo's own time update
+        vi[K_STEPS] = k + 1
         finite = True
-        for k in range(v.qpos.size):
-            finite = finite and math.isfinite(v.qpos[k])
-        for k in range(v.qvel.size):
-            finite = finite and math.isfinite(v.qvel[k])
+        for i in range(nq):
+            finite = finite and math.isfinite(v.qpos[i])
+        for i in range(nv):
+            finite = finite and math.isfinite(v.qvel[i])
         if not finite or v.warning_number.max() > 0:
             vi[UNSTABLE] = 1
+            break
+        # a fall: a limb in contact with a world geom (found at this step's positions)
+        for j in range(su.fall_adr.size):
+            if vi[FELL] == 0 and v.sensordata[su.fall_adr[j]] > 0.0:
+                vi[FELL], vi[FALL_GEOM] = 1, su.fall_geom[j]
+        if vi[FELL] != 0:
             break
         stride, phase, support = _status(st)
         log.ctrl[n] = ctrl
@@ -218,11 +302,11 @@ def _steps(su, v, log, c, st, vi, vf, n_stop, stride_stop, room):  # noqa: ANN00
         log.qacc[n] = v.qacc
         log.actuator_force[n] = v.actuator_force
         log.actuator_velocity[n] = v.actuator_velocity
-        for k in range(2):
-            a = su.grf_adr[k]
+        for s in range(2):
+            a = su.grf_adr[s]
             for j in range(3):
-                log.grf[n, k, j] = v.sensordata[a + j]
-            log.contact[n, k] = log.grf[n, k, 2] > CONTACT_FORCE_MIN
+                log.grf[n, s, j] = v.sensordata[a + j]
+            log.contact[n, s] = log.grf[n, s, 2] > CONTACT_FORCE_MIN
         n += 1
     vi[N_STEPS], vf[TIME] = n, t
 

@@ -10,6 +10,7 @@ number of strides and returns the per-step log with its complete summary: the ru
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import re
 import sys
@@ -32,14 +33,9 @@ from biped_mj.params import PARAMS, check_robot
 from biped_mj.robot.bridge import Bridge
 from biped_mj.robot.model import Biped
 from biped_mj.sim import loop as L
-from biped_mj.sim.rules import (
-    Push,
-    fall_reason,
-    floor_geoms,
-    initial_state,
-    instability,
-    load_model,
-)
+from biped_mj.sim.plant import FALL_SENSOR_PREFIX
+from biped_mj.sim.rules import Push, fall_reason, initial_state, instability, load_model
+from biped_mj.sim.scenario import PushSpec, Scenario
 from biped_mj.sim.summary import rollout_summary
 from controllers.base import ControllerFactory
 from controllers.tracker import RunningTracker
@@ -49,6 +45,8 @@ Array = NDArray[np.float64]
 CHUNK_STEPS = 250  # physics steps per call of the loop (progress bar, log growth, event room)
 LOG_ROWS = 20_000  # rows of a log to begin with (it grows by doubling)
 EVENT_ROOM = 8  # controller event-log slots kept free during a chunk
+NOISE_BLOCK = 1024  # steps of sensor noise drawn from one stream
+NOISE_STREAM = 0x5E45E  # the sensor noise's stream of a scenario's seed
 COMPILING_MESSAGE = "compiling kernels (once; later runs load them from the cache) ..."
 _PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
 
@@ -86,29 +84,36 @@ class Rollout:
 
 
 class ClosedLoop:
-    """MuJoCo robot + controller under the run's rules, stepped by ``biped_mj.sim.loop``.
+    """MuJoCo robot + controller under the run's rules and ``scenario``, stepped by
+    ``biped_mj.sim.loop``.
 
     ``gait``: a built-in gait name, a gait file path, or an already loaded ``GaitTrajectory``
-    (validated once, where it was loaded).
+    (validated once, where it was loaded). ``scenario`` (``biped_mj.sim.scenario``; None: the
+    nominal one) sets the plant (``sim.plant.build_plant``), the pushes and what the controller
+    sees; the controller is built on the nominal model and the nominal actuator limits.
     """
 
     def __init__(
         self, robot: str, gait: str | GaitTrajectory = "consistent",
         controller_factory: ControllerFactory | None = None, compiled: bool = True,
+        scenario: Scenario | None = None,
     ) -> None:
         check_robot(robot)
         self.robot = robot
+        self.scenario = scenario or Scenario()
         self.traj = gait if isinstance(gait, GaitTrajectory) else load_trajectory(gait, robot)
-        self.m, self.d = load_model(robot)
+        self.m, self.d = load_model(robot, self.scenario)
         self.model = Biped(robot)
         self.bridge = Bridge(self.model)
         self.table = StrideTable.from_trajectory(self.traj, self.model)
-        limits = self.m.actuator_ctrlrange[:, 1].copy()
-        self.ctl = (controller_factory or RunningTracker)(self.model, self.table, limits)
         m = self.m
-        self.floor_geoms = floor_geoms(m)
+        limits = m.actuator_ctrlrange[:, 1] / self.scenario.actuation.limit_scale  # nominal
+        self.ctl = (controller_factory or RunningTracker)(self.model, self.table, limits)
         self.grf_adr = np.array([int(m.sensor_adr[m.sensor(f"grf_{s}").id]) for s in "lr"],
                                 dtype=np.int64)
+        fall = [i for i in range(m.nsensor) if m.sensor(i).name.startswith(FALL_SENSOR_PREFIX)]
+        self.fall_adr = np.array([m.sensor_adr[i] for i in fall], dtype=np.int64)
+        self.fall_geom = np.array([m.sensor_objid[i] for i in fall], dtype=np.int64)
         self.torso = int(m.body("torso").id)
         functions = L.mujoco_step_functions() if compiled else None
         self.compiled = functions is not None and L.has_compiled_loop(self.ctl)
@@ -116,8 +121,8 @@ class ClosedLoop:
         self._python = None if self.compiled else L.python_steps(self.m, self.d)
         self._views = L.views(self.d)
         self._scratch = L.new_log(m, 1)
-        self.set_push(None)
-        self.vi, self.vf = L.new_loop_state(self.d.time, False)
+        self.set_pushes(self.scenario.pushes)
+        self.vi, self.vf = L.new_loop_state(self.d.time, self.table.stance)
 
     @property
     def fell(self) -> bool:
@@ -131,19 +136,68 @@ class ClosedLoop:
             self.fell) else ""
 
     def set_push(self, push: Push | None) -> None:
-        """The push of this run (None: none); takes effect at the next ``set_state``."""
-        m, d = self.m, self.d
-        step1, step2 = self._functions
+        """The scenario's pushes plus ``push`` (None: none), from the next ``set_state``."""
         self.push = push
+        self.set_pushes(self.scenario.pushes + (() if push is None else (push.spec(),)))
+
+    def set_pushes(self, pushes: tuple[PushSpec, ...]) -> None:
+        """This run's pushes, from the next ``set_state``."""
+        m, d, sens = self.m, self.d, self.scenario.sensing
+        step1, step2 = self._functions
+        self.pushes = tuple(pushes)
+        bodies = []
+        for p in self.pushes:
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, p.body)
+            if b <= 0:
+                names = [m.body(i).name for i in range(1, m.nbody)]
+                raise ValueError(f"scenario: pushes.body = {p.body!r}; allowed: "
+                                 + ", ".join(names))
+            bodies.append(b)
+        quantum = np.zeros(m.nq)
+        if sens.encoder_counts_per_rev:
+            for j in range(m.njnt):
+                if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+                    quantum[m.jnt_qposadr[j]] = 2.0 * np.pi / sens.encoder_counts_per_rev
         self._setup = L.Setup(
             step1=step1, step2=step2,
             model_address=int(m._address) if self.compiled else 0,
             data_address=int(d._address) if self.compiled else 0,
-            floor=self.floor_geoms, grf_adr=self.grf_adr, torso=self.torso,
-            timestep=float(m.opt.timestep), push_stride=-1 if push is None else push.stride,
-            push_force=np.zeros(2) if push is None else push.force,
-            push_duration=0.0 if push is None else push.duration,
+            grf_adr=self.grf_adr, fall_adr=self.fall_adr, fall_geom=self.fall_geom,
+            torso=self.torso, timestep=float(m.opt.timestep),
+            stance_ref=float(self.table.stance),
+            push_stride=np.array([p.stride for p in self.pushes], dtype=np.int64),
+            push_event=np.array([L.PUSH_EVENT_CODES[p.at] for p in self.pushes],
+                                dtype=np.int64),
+            push_offset=np.array([p.offset_s for p in self.pushes], dtype=float),
+            push_force=np.array([p.force_N for p in self.pushes], dtype=float).reshape(-1, 2),
+            push_duration=np.array([p.duration_s for p in self.pushes], dtype=float),
+            push_body=np.array(bodies, dtype=np.int64),
+            noisy=sens.noisy, quantum=quantum, delay=int(sens.delay_steps),
         )
+        self._noise_std = self._noise_scale()
+        self.sn = L.new_sensed(m.nq, m.nv, sens.delay_steps, len(self.pushes))
+
+    def _noise_scale(self) -> Array:
+        """(nq + nv + 2,): the std of the noise on each coordinate the controller sees."""
+        m, sens = self.m, self.scenario.sensing
+        std = np.zeros(m.nq + m.nv + 2)
+        for j in range(m.njnt):
+            hinge = m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+            std[m.jnt_qposadr[j]] = sens.angle_noise_rad if hinge else sens.position_noise_m
+        std[m.nq : m.nq + m.nv] = sens.rate_noise
+        std[m.nq + m.nv :] = sens.force_noise_N
+        return std
+
+    def _noise(self, k0: int, rows: int) -> Array:
+        """Noise rows of steps k0 .. k0 + rows - 1: blocks of ``NOISE_BLOCK`` steps, each from
+        its own stream of the scenario's seed, so the noise of a step does not depend on how
+        the run was cut into calls."""
+        b0, b1 = k0 // NOISE_BLOCK, (k0 + rows - 1) // NOISE_BLOCK
+        seed = self.scenario.seed
+        blocks = [np.random.default_rng([seed, NOISE_STREAM, b]).standard_normal(
+            (NOISE_BLOCK, len(self._noise_std))) for b in range(b0, b1 + 1)]
+        table = np.concatenate(blocks)[k0 - b0 * NOISE_BLOCK :][:rows]
+        return np.ascontiguousarray(table * self._noise_std)
 
     def set_state(self, qpos: Array, qvel: Array, support: int = 0, t: float = 0.0) -> None:
         """Put the robot at ``qpos``, ``qvel`` in stance on leg ``support`` at time ``t``."""
@@ -153,7 +207,9 @@ class ClosedLoop:
         d.qpos[:], d.qvel[:] = qpos, qvel
         mujoco.mj_forward(self.m, d)
         self.ctl.reset(support=support, t=t)
-        self.vi, self.vf = L.new_loop_state(t, self.push is not None)
+        self.vi, self.vf = L.new_loop_state(t, self.table.stance)
+        self.sn = L.new_sensed(self.m.nq, self.m.nv, self.scenario.sensing.delay_steps,
+                               len(self.pushes))
 
     def start(self, seed: int | None = 0) -> None:
         """Mid-stance of the reference on the left toe (``rules.initial_state``), perturbed by
@@ -166,13 +222,18 @@ class ClosedLoop:
         """Step into ``log`` from row ``vi[N_STEPS]`` until ``n_stop`` rows are logged, the
         stride counter reaches ``stride_stop`` or the robot falls; ``SimulationError`` on an
         instability."""
+        if self._setup.noisy:
+            k0 = int(self.vi[L.K_STEPS])
+            rows = max(n_stop - int(self.vi[L.N_STEPS]), 1)
+            self.sn = self.sn._replace(noise=self._noise(k0, rows))
+            self.vi[L.NOISE_K0] = k0
         if self.compiled:
             self.ctl.ensure_event_room(2 * EVENT_ROOM)
             L.run_compiled(self._setup, self._views, log, self.ctl.consts, self.ctl.state,
-                           self.vi, self.vf, n_stop, stride_stop, EVENT_ROOM)
+                           self.sn, self.vi, self.vf, n_stop, stride_stop, EVENT_ROOM)
         else:
-            self._python(self._setup, self._views, log, self.ctl, self.ctl, self.vi, self.vf,
-                         n_stop, stride_stop, EVENT_ROOM)
+            self._python(self._setup, self._views, log, self.ctl, self.ctl, self.sn, self.vi,
+                         self.vf, n_stop, stride_stop, EVENT_ROOM)
         if self.vi[L.UNSTABLE]:
             n = int(self.vi[L.N_STEPS])
             raise instability(self.d, float(log.t[n]), log.qpos[n], log.qvel[n])
@@ -197,11 +258,12 @@ def simulate(
     gait: str | GaitTrajectory = "consistent",
     strides: int = 20,
     push: Push | None = None,
-    seed: int | None = 0,
+    seed: int | None = None,
     controller_factory: ControllerFactory | None = None,
     progress: bool = True,
     max_time: float | None = None,
     compiled: bool = True,
+    scenario: Scenario | None = None,
 ) -> Rollout:
     """Run ``strides`` strides closed loop; returns the per-step log and the complete summary:
     the run's inputs (robot; ``gait`` as given, ``gait_name``, ``gait_file`` and
@@ -218,9 +280,12 @@ def simulate(
     ``compiled``: step with the compiled loop when the controller is the tracker; False forces
     the Python loop (same results, slower). ``max_time`` (s) caps the simulated time (default
     1.5 reference strides per stride requested, plus one)."""
-    loop = ClosedLoop(robot, gait, controller_factory, compiled)
+    scenario = scenario or Scenario()
+    if seed is not None:
+        scenario = dataclasses.replace(scenario, seed=seed)
+    loop = ClosedLoop(robot, gait, controller_factory, compiled, scenario)
     loop.set_push(push)
-    loop.start(seed)
+    loop.start(scenario.seed)
     m, ctl = loop.m, loop.ctl
     horizon = max_time if max_time is not None else (strides + 1) * loop.table.stride * 1.5
     n_max = int(np.ceil(horizon / m.opt.timestep))
@@ -256,7 +321,8 @@ def simulate(
         "gait_sha256": gait_sha256(spec),
         "strides_requested": strides,
         "push": push_dict(push),
-        "seed": seed,
+        "seed": scenario.seed,
+        "scenario": dataclasses.replace(scenario, pushes=loop.pushes).to_json(),
         "max_time_s": horizon,
         "controller": type(ctl).__name__,
         "controller_module": type(ctl).__module__,
@@ -300,10 +366,9 @@ def rerun(
         raise ValueError(
             f"the run used controller {summary['controller']!r}; pass its controller_factory"
         )
-    push = summary.get("push")
     return simulate(
         summary["robot"], traj, summary["strides_requested"],
-        push=None if push is None else Push(**push), seed=summary["seed"],
+        scenario=Scenario.from_json(summary["scenario"]),
         controller_factory=controller_factory, progress=progress,
         max_time=summary["max_time_s"],
     )

@@ -19,15 +19,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_mj.jit import kernel
+from biped_mj.io import no_mujoco_log_file
 from biped_mj.params import check_robot
-from biped_mj.robot.mjcf import HOME_KEY, scene_model
+from biped_mj.robot.mjcf import HOME_KEY
+from biped_mj.sim.plant import build_plant
+from biped_mj.sim.scenario import PushSpec, Scenario
 
 if TYPE_CHECKING:  # annotations only: kept out of the kernels' import closure (biped_mj.jit)
     from biped_mj.gait.table import StrideTable
@@ -67,86 +69,30 @@ class Push:
         if not (np.isfinite(self.duration) and self.duration > 0.0):
             raise ValueError(f"push duration {self.duration!r} s: allowed: > 0")
 
+    def spec(self) -> PushSpec:
+        """The same push as a scenario's ``PushSpec`` (at the apex, on the torso)."""
+        return PushSpec(stride=int(self.stride), at="apex", offset_s=0.0,
+                        impulse_Ns=(float(self.impulse_x), float(self.impulse_z)),
+                        duration_s=float(self.duration), body="torso")
+
     @property
     def force(self) -> Array:
         """(2,): N, the force on the torso (x, z) while the push lasts."""
         return np.array([self.impulse_x, self.impulse_z]) / self.duration
 
 
-def load_model(robot: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """The scene of ``robot`` (``mjcf.scene_model``: the robot, the floor plane, light) compiled,
+def load_model(
+    robot: str, scenario: Scenario | None = None
+) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The plant of ``robot`` under ``scenario`` (``plant.build_plant``: the scene of
+    ``mjcf.scene_model`` with the fall sensors and the scenario's changes; None: nominal),
     with data reset to the ``home`` keyframe (= qpos0: standing straight, toes on the floor, at
     rest, time 0; kinematics not yet computed)."""
-    m = scene_model(check_robot(robot))
+    no_mujoco_log_file()  # a warning is reported as a SimulationError, not a stray file
+    m = build_plant(check_robot(robot), scenario)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key(HOME_KEY).id)
     return m, d
-
-
-class FloorGeoms(NamedTuple):
-    """The geoms that can touch the floor plane (toes first), as spheres and capsules."""
-
-    floor: int  # geom id of the floor plane
-    ids: IntArray  # (k,): geom ids, ids[0] toe_l, ids[1] toe_r
-    radius: Array  # (k,): m
-    half_length: Array  # (k,): m, capsule half-length (0 for a sphere)
-    margin: Array  # (k,): m, contact margin of the pair
-
-
-def floor_geoms(m: mujoco.MjModel) -> FloorGeoms:
-    """Every geom whose contype/conaffinity lets it collide with the floor (all spheres or
-    capsules in these models; anything else is refused)."""
-    name = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)  # noqa: E731
-    floor, toes = name("floor"), [name("toe_l"), name("toe_r")]
-    others = [
-        g for g in range(m.ngeom)
-        if g != floor and g not in toes and (
-            (m.geom_contype[g] & m.geom_conaffinity[floor])
-            or (m.geom_contype[floor] & m.geom_conaffinity[g])
-        )
-    ]
-    ids = np.array(toes + others, dtype=np.int64)
-    kinds = {int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
-    bad = [g for g in ids if int(m.geom_type[g]) not in kinds]
-    if bad:
-        raise ValueError(f"floor contact rule covers spheres and capsules, not geom {bad[0]}")
-    is_capsule = m.geom_type[ids] == mujoco.mjtGeom.mjGEOM_CAPSULE
-    return FloorGeoms(
-        floor=int(floor), ids=ids, radius=m.geom_size[ids, 0].copy(),
-        half_length=np.where(is_capsule, m.geom_size[ids, 1], 0.0),
-        margin=np.maximum(m.geom_margin[ids], m.geom_margin[floor]),
-    )
-
-
-@kernel
-def floor_touch(
-    fg: FloorGeoms, geom_xpos: Array, geom_xmat: Array, touch: NDArray[np.bool_]
-) -> int:
-    """After ``mj_step1``: whether each toe touches the floor (into ``touch`` (2,)), and the
-    first other geom that does (-1 if none).
-
-    MuJoCo's own plane-sphere and plane-capsule tests: a sphere touches when its centre is at
-    most radius + margin from the plane; a capsule when either end sphere does
-    (``tests/test_compiled_loop.py`` checks this against MuJoCo's contact list).
-    """
-    f = fg.floor
-    nx, ny, nz = geom_xmat[f, 2], geom_xmat[f, 5], geom_xmat[f, 8]  # plane normal: z axis
-    px, py, pz = geom_xpos[f, 0], geom_xpos[f, 1], geom_xpos[f, 2]
-    hit = -1
-    for k in range(fg.ids.size):
-        g = fg.ids[k]
-        cx, cy, cz = geom_xpos[g, 0] - px, geom_xpos[g, 1] - py, geom_xpos[g, 2] - pz
-        centre = nx * cx + ny * cy + nz * cz
-        h = fg.half_length[k]
-        if h > 0.0:  # capsule axis: the geom's z axis
-            along = h * abs(nx * geom_xmat[g, 2] + ny * geom_xmat[g, 5] + nz * geom_xmat[g, 8])
-            centre -= along
-        on = centre - fg.radius[k] <= fg.margin[k]
-        if k < 2:
-            touch[k] = on
-        elif on and hit < 0:
-            hit = g
-    return hit
 
 
 def fall_reason(m: mujoco.MjModel, code: int, geom: int) -> str:
@@ -161,8 +107,8 @@ def instability(d: mujoco.MjData, t: float, qpos: Array, qvel: Array) -> Simulat
     warn = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
     return SimulationError(
         f"MuJoCo became unstable at t = {t:.4f} s (warnings: {', '.join(warn) or 'none'}); "
-        f"state before the step: qpos = {np.array2string(qpos, precision=4)}, qvel = "
-        f"{np.array2string(qvel, precision=4)}"
+        f"state before the step: qpos = {np.array2string(qpos, precision=4, max_line_width=10**6)}"
+        f", qvel = {np.array2string(qvel, precision=4, max_line_width=10**6)}"
     )
 
 
