@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from biped_mj.params import PARAMS, ROBOTS, Params, check_robot
-from biped_mj.robot.mjcf import robot_file, robot_xml, scene_file
+from biped_mj.robot.mjcf import robot_file, robot_model, scene_file
 from biped_mj.robot.pinned import PINNED_JOINTS
 
 # MuJoCo body of paper links 1..9 when the left (0) or the right (1) leg supports
@@ -53,7 +53,7 @@ def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> list[str]:
 def describe_model(robot: str, params: Params = PARAMS) -> str:
     """Links, joints, actuators, sensors and total mass of ``robot``'s compiled MJCF."""
     check_robot(robot)
-    m = mujoco.MjModel.from_xml_string(robot_xml(robot, params))
+    m = robot_model(robot, params)
     kind = "rotary knees" if robot == "I" else "prismatic telescopic knees"
     out = [
         f"Robot {robot} ({kind}): mjcf/{robot_file(robot)} (on the floor: "
