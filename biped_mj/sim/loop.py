@@ -229,8 +229,8 @@ def _steps(su, v, log, c, st, sn, vi, vf, n_stop, stride_stop, room):  # noqa: A
             elif ev == 3:
                 half = 0.5 * (su.stance_ref if stride == 0 else vf[LAST_STANCE])
                 t_ev = vf[T_TOUCHDOWN] + half
-            if t_ev >= 0.0:
-                sn.push_window[p, 0] = t_ev + su.push_offset[p]
+            if t_ev >= 0.0:  # the window rounded to whole steps (half a step early)
+                sn.push_window[p, 0] = t_ev + su.push_offset[p] - 0.5 * su.timestep
                 sn.push_window[p, 1] = sn.push_window[p, 0] + su.push_duration[p]
         for p in range(su.push_stride.size):
             v.xfrc_applied[su.push_body[p], 0] = 0.0
