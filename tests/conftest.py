@@ -9,13 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import biped_mj  # noqa: F401  (chooses MUJOCO_GL, where the user has not, before mujoco loads)
-
 import mujoco
 import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+import biped_mj  # noqa: F401  (chooses MUJOCO_GL, where the user has not, before mujoco loads)
 from biped_mj.params import PARAMS, ROBOTS
 from biped_mj.robot.mjcf import scene_model
 from biped_mj.robot.model import N_COORD, Biped, col

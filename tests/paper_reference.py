@@ -1,7 +1,7 @@
 """An independent implementation of the paper's equations, for tests only.
 
-Written from the paper, not from ``biped_mj.robot.model``: the link COMs of Eqs 1, 2 with the base of
-Eq 7 typed in as sympy expressions, the Lagrangian L = T - V (Eq 3 for V), and Lagrange's
+Written from the paper, not from ``biped_mj.robot.model``: the link COMs of Eqs 1, 2 with the
+base of Eq 7 typed in as sympy expressions, the Lagrangian L = T - V (Eq 3 for V), and Lagrange's
 equations d/dt dL/dqd - dL/dq = Q derived symbolically and lambdified. Stance is the same
 system with the base rates zero: the two base rows are then the ground force on the toe. Joint
 torques come from virtual work with the relative joint angles typed in again here, and the toe

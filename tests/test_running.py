@@ -4,8 +4,8 @@ and the tracker on the analytic model itself.
 Fast settings (20 strides; the 10 N s pushes run 30); the main job runs longer. Tolerances:
 - speed 2.0 +/- 0.06 m/s over the steady strides (the issue's acceptance band);
 - stance and flight within 10 % of 0.267 s and 0.2 s;
-- the section state (mid-stance, ``biped_mj.analysis.stability``) converging: its stride-to-stride change
-  over the last strides below 1e-3 (rad, rad/s), a hundredth of the first strides' change;
+- the section state (mid-stance, ``biped_mj.analysis.stability``) converging: its
+  stride-to-stride change over the last strides below 1e-3 (rad, rad/s), a hundredth of the first strides' change;
 - the analytic plant tracks to 5e-3 rad (measured 2.5-2.8 mrad): the error is the test
   plant's own, first order in its semi-implicit Euler step with the torque held over each
   step (halving the 0.25 ms step halves it, to 1.2-1.4 mrad); the stance feedforward's
@@ -164,7 +164,8 @@ def test_tracker_on_the_analytic_model(robot):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_floquet_multipliers_inside_unit_circle(robot):
-    """The return map (mid-stance section, biped_mj.analysis.stability) is contracting: every Floquet
+    """The return map (mid-stance section, biped_mj.analysis.stability) is contracting: every
+    Floquet
     multiplier inside the unit circle. The Jacobian is fitted (total least squares) to 34
     perturbed starts (5e-3 in rad, m, rad/s) followed over 6 strides each. With 1 ms event
     timing the leading multiplier depends on the perturbation size and the settling strides
