@@ -2,8 +2,9 @@
 
 A run builds its controller with ``factory(model, table, limits)``: ``model`` the analytic
 ``biped_mj.robot.model.Biped``, ``table`` the reference stride
-(``biped_mj.gait.table.StrideTable``), ``limits`` (8,) the actuators' force limits (N m, or N for Robot II's knee slides) in MuJoCo
-actuator order. ``examples/custom_controller.py`` is a complete one in about 40 lines.
+(``biped_mj.gait.table.StrideTable``), ``limits`` (8,) the actuators' force limits (N m, or N
+for Robot II's knee slides) in MuJoCo actuator order. ``examples/custom_controller.py`` is a
+complete one in about 40 lines.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ Fast settings (20 strides; the 10 N s pushes run 30); the main job runs longer. 
 - speed 2.0 +/- 0.06 m/s over the steady strides (the issue's acceptance band);
 - stance and flight within 10 % of 0.267 s and 0.2 s;
 - the section state (mid-stance, ``biped_mj.analysis.stability``) converging: its
-  stride-to-stride change over the last strides below 1e-3 (rad, rad/s), a hundredth of the first strides' change;
+  stride-to-stride change over the last strides below 1e-3 (rad, rad/s), a hundredth of the
+  first strides' change;
 - the analytic plant tracks to 5e-3 rad (measured 2.5-2.8 mrad): the error is the test
   plant's own, first order in its semi-implicit Euler step with the torque held over each
   step (halving the 0.25 ms step halves it, to 1.2-1.4 mrad); the stance feedforward's
