@@ -7,6 +7,9 @@ cross-checks exercise every term; the physics does not care whether a state is a
 
 from __future__ import annotations
 
+import biped_mj  # noqa: F401  (chooses MUJOCO_GL, where the user has not, before mujoco loads)
+
+# isort: split
 from collections.abc import Callable
 
 import mujoco
@@ -14,7 +17,6 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-import biped_mj  # noqa: F401  (chooses MUJOCO_GL, where the user has not, before mujoco loads)
 from biped_mj.params import PARAMS, ROBOTS
 from biped_mj.robot.mjcf import scene_model
 from biped_mj.robot.model import N_COORD, Biped, col

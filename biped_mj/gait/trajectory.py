@@ -71,6 +71,11 @@ def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpe
     Raises ``ValueError`` (one line) for a missing or corrupt file, a format error, or a gait
     this robot cannot follow (``validate``).
     """
+    return _load(name_or_path, robot, params).spec
+
+
+def _load(name_or_path: str, robot: str, params: Params) -> GaitTrajectory:
+    """``load_gait``'s work; returns the trajectory its validation built."""
     check_robot(robot)
     path = gait_path(name_or_path, robot)
     if name_or_path == "consistent" and not path.exists():
@@ -89,16 +94,18 @@ def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpe
         raise ValueError(f"gait file {str(path)!r} is not valid JSON: {e}") from None
     spec = spec_from_json(data, where=f"gait file {str(path)!r}")
     spec.source = str(path.resolve())
-    validate(spec, robot, params, where=f"gait file {str(path)!r}")
-    return spec
+    return validate(spec, robot, params, where=f"gait file {str(path)!r}")
 
 
-def validate(spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "gait") -> None:
+def validate(
+    spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "gait"
+) -> GaitTrajectory:
     """Check that ``robot`` can follow ``spec``: designed for it, legs reachable, knees human,
     and the timing fields the breakpoints' (``spec.check_timing``; each toe on the ground
     exactly in its stance, ``check_contact_timing``).
 
-    Checked on a 1 ms grid over the cycle plus every breakpoint.
+    Checked on a 1 ms grid over the cycle plus every breakpoint. Returns the trajectory the
+    checks built (so a loader splines a gait once).
     """
     check_robot(robot)
     check_timing(spec, where)
@@ -152,6 +159,7 @@ def validate(spec: GaitSpec, robot: str, params: Params = PARAMS, where: str = "
                     f"[l2 + l3 - slide_max, l2 + l3] = [{lo:.4f}, {hi:.4f}] m"
                 )
     check_contact_timing(traj, where)
+    return traj
 
 
 def check_contact_timing(traj: GaitTrajectory, where: str = "gait") -> None:
@@ -434,7 +442,8 @@ class GaitTrajectory:
 
 
 def load_trajectory(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitTrajectory:
-    """``GaitTrajectory(load_gait(name_or_path, robot), robot)`` (validated once)."""
-    return GaitTrajectory(load_gait(name_or_path, robot, params), robot, params, check=False)
+    """The trajectory of gait ``name_or_path`` for ``robot``: loaded, validated and splined
+    once (the one ``validate`` built)."""
+    return _load(name_or_path, robot, params)
 
 
