@@ -119,7 +119,7 @@ def _cmd_run(args: argparse.Namespace) -> None:
 
     run_cmd(
         robot=args.robot, gait=args.gait, strides=args.strides, out=args.out, push=args.push,
-        seed=args.seed, video=args.video,
+        seed=args.seed, video=args.video, scenario=args.scenario,
     )
 
 
@@ -196,10 +196,17 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
     sp.add_argument("--push", default=None,
                     help="a torso push stride=K,impulse_x=P[,impulse_z=P]: impulses P in N s "
-                    "at the flight apex of stride K (counted from 0, below --strides)")
-    sp.add_argument("--seed", type=_int_in(0, SEED_MAX), default=0,
+                    "at the flight apex of stride K (counted from 0, below --strides); with "
+                    "--scenario, added to the scenario's pushes")
+    sp.add_argument("--seed", type=_int_in(0, SEED_MAX), default=None,
                     help=f"seed of the start's joint-rate perturbation (N(0, 0.02 rad/s) per "
-                    f"joint; see sim.rules.START_RATE_NOISE), 0..{SEED_MAX}")
+                    f"joint; see sim.rules.START_RATE_NOISE) and of a scenario's noise, "
+                    f"0..{SEED_MAX}; with --scenario it overrides the scenario's seed and "
+                    "defaults to it (default: 0)")
+    sp.add_argument("--scenario", default=None, type=_path,
+                    help="a scenario JSON file (biped_mj.sim.scenario: pushes, sensing, plant, "
+                    "terrain, actuation, seed); --push adds a push to it, --seed replaces its "
+                    "seed; summary.json records the combined scenario")
     sp.add_argument("--video", default=None,
                     help="also render an mp4 (a file name ending in .mp4; may be inside --out)")
 

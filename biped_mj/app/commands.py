@@ -9,6 +9,7 @@ costs nothing and leaves nothing behind. An output directory is replaced whole
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from biped_mj.io import (
 )
 from biped_mj.params import check_robot
 from biped_mj.sim.rules import START_RATE_NOISE, Push
+from biped_mj.sim.scenario import Scenario
 
 STRIDES_MAX = 10_000  # strides of one run: about 80 min simulated, minutes of wall time
 SEED_MAX = 2**32 - 1  # seeds allowed: 0..SEED_MAX (numpy's default_rng takes more; 32 bits
@@ -197,19 +199,52 @@ def optimize_cmd(
     return path
 
 
+def load_scenario(path: str | os.PathLike[str], strides: int | None = None) -> Scenario:
+    """Read a scenario file (``Scenario.from_json``); a one-line ValueError naming the file for
+    a missing, unreadable or invalid one, or one with a push in a stride a run of ``strides``
+    strides never reaches (when given)."""
+    p = Path(path)
+    where = f"--scenario {os.fspath(path)!r}"
+    if not p.is_file():
+        raise ValueError(f"{where}: no such file; allowed: a scenario JSON file")
+    try:
+        data = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{where} is not valid JSON: {e}") from None
+    except OSError as e:
+        raise ValueError(f"{where} cannot be read: {e.strerror}") from None
+    try:
+        scenario = Scenario.from_json(data)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    for push in scenario.pushes:
+        if strides is not None and push.stride >= strides:
+            raise ValueError(f"{where}: a push in stride {push.stride} is never reached in a "
+                             f"run of {strides} strides; allowed: stride 0..{strides - 1}")
+    return scenario
+
+
 def run_cmd(
-    robot: str, gait: str, strides: int, out: str, push: str | None, seed: int,
-    video: str | None,
+    robot: str, gait: str, strides: int, out: str, push: str | None, seed: int | None,
+    video: str | None, scenario: str | os.PathLike[str] | Scenario | None = None,
 ) -> dict:
     """``biped-mj run``: validate everything first, then simulate, then write atomically.
+
+    ``scenario`` (a file, ``load_scenario``, or a ``Scenario``; None: the nominal one) sets the
+    run's conditions; ``push`` is added to its pushes and ``seed`` (None: the scenario's)
+    replaces its seed. ``summary.json`` records the combined scenario, so ``rollout.rerun``
+    repeats the run from it alone.
 
     ``out`` (``rollout.npz``, ``summary.json``) replaces an earlier ``run`` output there;
     ``video`` may lie inside ``out`` (it is rendered into the new directory before that is put
     in place) or in an existing directory elsewhere."""
     check_robot(robot)
     check_strides(strides)
-    check_seed(seed)
+    if seed is not None:
+        check_seed(seed)
     p = parse_push(push, strides)
+    scn = (scenario if isinstance(scenario, Scenario) or scenario is None
+           else load_scenario(scenario, strides))
     check_output_dir(out, "run")
     video_in_out = check_video(video, out)
     from biped_mj.analysis.render import render_rollout
@@ -217,7 +252,8 @@ def run_cmd(
     from biped_mj.sim.rollout import simulate
 
     traj = load_trajectory(gait, robot)  # validated once, here
-    ro = simulate(robot, traj, strides, p, seed)
+    ro = simulate(robot, traj, strides, p, 0 if seed is None and scn is None else seed,
+                  scenario=scn)
     ro.summary["gait"] = gait
     with atomic_dir(out, "run") as tmp:
         write_npz(tmp / "rollout.npz", **ro.arrays, robot=np.array(robot))
