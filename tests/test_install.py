@@ -64,6 +64,9 @@ gaits = {}  # the built-in gaits, read from the installed package data
 for name, robot in (("paper", "I"), ("consistent", "I"), ("consistent", "II")):
     assert inside(gait_path(name, robot), target)
     gaits[f"{name} {robot}"] = type(load_trajectory(name, robot)).__name__
+from biped_mj.analysis.robustness import BUILTIN_DIR, baseline_sweeps
+
+assert inside(BUILTIN_DIR, target) and len(baseline_sweeps()) > 1  # package data
 assert main(["mjcf"]) == 2  # no mjcf/ folder to regenerate outside a checkout: one-line error
 assert not (target / "mjcf").exists()
 
@@ -129,6 +132,7 @@ def test_wheel_installs_and_runs_without_the_source_tree(tmp_path: Path) -> None
     for gait in ("paper", "consistent_i", "consistent_ii"):  # package data
         assert f"biped_mj/gait/builtin/{gait}.json" in names
     assert "controllers/tracker.py" in names
+    assert "biped_mj/scenarios/baseline.json" in names  # the baseline sweep suite
     assert not any(n.startswith("mjcf/") for n in names)  # the models come from strings
     _run([*pip, "install", "--no-deps", "--no-index", "--target", str(target), str(wheel)],
          tmp_path, PIP_TIMEOUT)

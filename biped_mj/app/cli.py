@@ -135,6 +135,13 @@ def _cmd_view(args: argparse.Namespace) -> None:
     view_cmd(robot=args.robot, gait=args.gait, seed=args.seed)
 
 
+def _cmd_robustness(args: argparse.Namespace) -> None:
+    from biped_mj.app.commands import robustness_cmd
+
+    robustness_cmd(robot=args.robot, gait=args.gait, sweep=args.sweep, out=args.out,
+                   workers=args.workers, backend=args.backend, scheduler=args.scheduler)
+
+
 def _cmd_all(args: argparse.Namespace) -> None:
     from biped_mj.app.mainjob import main_job
 
@@ -214,6 +221,23 @@ def build_parser() -> argparse.ArgumentParser:
     robot_arg(sp)
     sp.add_argument("--gait", default="consistent", help="consistent or a gait JSON file")
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
+
+    sp = add("robustness", _cmd_robustness, "survival over a sweep of scenarios (pushes, "
+             "noise, delay, mass, terrain, torque limits): robustness.json, cases.md, figures")
+    robot_arg(sp)
+    sp.add_argument("--gait", default="consistent", help="consistent, paper or a gait JSON file")
+    sp.add_argument("--sweep", required=True, type=_path,
+                    help="a sweep JSON file (one sweep, or a suite of named sweeps; see "
+                    "biped_mj.analysis.robustness) or a built-in one by name: baseline")
+    sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
+    sp.add_argument("--workers", type=_int_in(1, 4096), default=None,
+                    help="parallel runs (default: os.cpu_count(), at most the number of runs)")
+    sp.add_argument("--backend", choices=("process", "dask", "serial"), default="process",
+                    help="process: a local process pool; dask: a Dask cluster (pip install "
+                    "'biped_mj[dask]'), local unless --scheduler; serial: one after another")
+    sp.add_argument("--scheduler", default=None,
+                    help="address of a running Dask scheduler, e.g. tcp://host:8786 (with "
+                    "--backend dask; its workers need biped_mj installed)")
 
     sp = add("view", _cmd_view, "the closed loop in MuJoCo's interactive viewer, in real time "
              "(needs a display)")

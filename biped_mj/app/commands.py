@@ -312,3 +312,57 @@ def view_cmd(robot: str, gait: str = "consistent", seed: int = 0) -> None:
     run = view_closed_loop(robot, gait, seed=seed)
     fell = f", fell: {run.fall}" if run.fall else ""
     print(f"robot {robot}: viewed {run.sim_time:.1f} s of the closed loop{fell}")
+
+
+def robustness_cmd(
+    robot: str, gait: str, sweep: str | os.PathLike[str], out: str | os.PathLike[str],
+    workers: int | None = None, backend: str = "process", scheduler: str | None = None,
+    progress: bool = True,
+) -> dict:
+    """``biped-mj robustness``: every run of the sweep file ``sweep`` (one sweep or a suite;
+    a built-in one by name, e.g. ``baseline``) on ``backend``; writes ``robustness.json``
+    (``analysis.robustness.run_sweep``'s object), ``cases.md`` (survivors per case) and the
+    figures (``analysis.robustness_figures``) into ``out``, replacing an earlier
+    ``robustness`` output there. ``workers`` None: ``os.cpu_count()``, at most the number of
+    runs. The sweep, gait, backend, workers and scheduler are checked before any run."""
+    from biped_mj.analysis import robustness as rb
+
+    check_robot(robot)
+    sweeps = rb.load_sweeps(sweep)
+    n_runs = sum(s.n_runs for s in sweeps)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ValueError(f"--workers {workers!r} is not allowed; allowed: an integer >= 1")
+    if backend not in rb.BACKENDS:
+        raise ValueError(f"--backend {backend!r} is not allowed; allowed: "
+                         + ", ".join(rb.BACKENDS))
+    if scheduler is not None:
+        if backend != "dask":
+            raise ValueError(f"--scheduler {scheduler!r} needs --backend dask")
+        if "://" not in scheduler:
+            raise ValueError(f"--scheduler {scheduler!r} is not allowed; allowed: a Dask "
+                             "scheduler address such as tcp://host:8786")
+    if backend == "dask":
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise ValueError("--backend dask needs dask.distributed: pip install "
+                             "'biped_mj[dask]'") from None
+    workers = rb.default_workers(n_runs) if workers is None else workers
+    if backend == "serial":
+        workers = 1
+    check_output_dir(out, "robustness")
+    from biped_mj.analysis.robustness_figures import write_figures
+
+    result = rb.run_sweep(robot, gait, sweeps, workers=workers, backend=backend,
+                          scheduler=scheduler, progress=progress)
+    with atomic_dir(out, "robustness") as tmp:
+        write_json(tmp / "robustness.json", result)
+        (tmp / "cases.md").write_text(rb.cases_markdown({robot: rb.cases(result)}))
+        figures = write_figures(result, tmp)
+    print(f"robot {robot}: {result['survived']} of {result['n_runs']} runs survived "
+          f"({len(sweeps)} sweep{'s' if len(sweeps) != 1 else ''}, {backend}, {workers} "
+          f"worker{'s' if workers != 1 else ''}, {result['wall_time_s']:.1f} s); "
+          f"robustness.json, cases.md, {len(figures)} figure{'s' if len(figures) != 1 else ''} "
+          f"-> {os.fspath(out)}")
+    return result
