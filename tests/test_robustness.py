@@ -261,3 +261,13 @@ def test_baseline_function_runs_every_case(tmp_path: Path) -> None:
     path = rb.write_cases_markdown({"II": table}, tmp_path / "baseline.md", "Baseline")
     text = path.read_text()
     assert text.startswith("# Baseline\n") and text.count("\n| ") == 43 + 2
+
+
+def test_sweep_benchmark_compares_the_same_runs() -> None:
+    """``bench``'s sweep row, shrunk (its timings are not asserted: 2 spawned workers on 8
+    short runs are slower than 1, the pool's start dominates)."""
+    from biped_mj.app.bench import bench_sweep
+
+    (row,) = bench_sweep(quick=True)
+    assert row.unit == "runs/s" and row.max_rel_diff == 0.0 and "same runs: yes" in row.note
+    assert row.ours > 0 and row.mujoco > 0

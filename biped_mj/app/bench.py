@@ -308,11 +308,55 @@ def bench_closed_loop(quick: bool) -> list[BenchRow]:
     return rows
 
 
+SWEEP_IMPULSES = tuple(float(x) for x in range(-10, 11) if x)  # N s fore-aft, at an apex
+SWEEP_SEEDS = tuple(range(10))  # 20 pushes x 10 seeds = 200 runs
+SWEEP_STRIDES = 30  # strides a run (push at stride 10): ~0.3 s each, ~1 min on one worker
+
+
+def sweep_timing(robot: str, impulses: tuple[float, ...], seeds: tuple[int, ...],
+                 strides: int, workers: int) -> tuple[float, float, bool, int]:
+    """s on 1 worker (in this process), s on ``workers`` spawned workers (pool start
+    included), whether both gave the same runs, and the number of runs: one push sweep."""
+    from biped_mj.analysis.robustness import Sweep, run_sweep
+
+    sweep = Sweep.from_json({
+        "name": "bench", "strides": strides,
+        "base": {"pushes": [{"stride": min(10, strides - 1), "impulse_Ns": [0, 0]}]},
+        "axes": {"pushes.0.impulse_Ns.0": list(impulses), "seed": list(seeds)},
+    })
+    one = run_sweep(robot, "consistent", sweep, workers=1, backend="serial", progress=False)
+    many = run_sweep(robot, "consistent", sweep, workers=workers, backend="process",
+                     progress=False)
+
+    def runs(res: dict) -> list[dict]:
+        return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in res["runs"]]
+
+    return one["wall_time_s"], many["wall_time_s"], runs(one) == runs(many), one["n_runs"]
+
+
+def bench_sweep(quick: bool) -> list[BenchRow]:
+    """A robustness sweep (pushes x seeds, Robot II) on 1 worker and on 2 in the same run."""
+    impulses, seeds, strides = ((-5.0, 5.0), (0, 1, 2, 3), 3) if quick else (
+        SWEEP_IMPULSES, SWEEP_SEEDS, SWEEP_STRIDES)
+    t1, t2, same, n = sweep_timing("II", impulses, seeds, strides, workers=2)
+    print(f"sweep of {n} runs ({strides} strides each), robot II: 1 worker {t1:.1f} s, "
+          f"2 workers {t2:.1f} s, speed-up {t1 / t2:.2f}x")
+    return [BenchRow(
+        name=f"sweep of {n} runs, robot II, 2 workers vs 1",
+        ours=n / t2, mujoco=n / t1, unit="runs/s",
+        note=(f"the MuJoCo column is 1 worker here; {strides} strides a run; 1 worker "
+              f"{t1:.1f} s, 2 spawned workers {t2:.1f} s (pool start included): "
+              f"{t1 / t2:.2f}x; same runs: {'yes' if same else 'NO'}"),
+        max_rel_diff=0.0 if same else 1.0,
+    )]
+
+
 # Every benchmark: (quick) -> rows. Add new ones (e.g. closed-loop stepping against a bare
 # mj_step loop) as functions above and list them here; run_benchmarks prints them all.
 BENCHMARKS: list[Callable[[bool], list[BenchRow]]] = [
     bench_inverse_dynamics,
     bench_closed_loop,
+    bench_sweep,
 ]
 
 
