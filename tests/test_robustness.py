@@ -269,5 +269,5 @@ def test_sweep_benchmark_compares_the_same_runs() -> None:
     from biped_mj.app.bench import bench_sweep
 
     (row,) = bench_sweep(quick=True)
-    assert row.unit == "runs/s" and row.max_rel_diff == 0.0 and "same runs: yes" in row.note
+    assert row.unit == "runs/min" and row.max_rel_diff == 0.0 and "same runs: yes" in row.note
     assert row.ours > 0 and row.mujoco > 0

@@ -343,7 +343,7 @@ def bench_sweep(quick: bool) -> list[BenchRow]:
           f"2 workers {t2:.1f} s, speed-up {t1 / t2:.2f}x")
     return [BenchRow(
         name=f"sweep of {n} runs, robot II, 2 workers vs 1",
-        ours=n / t2, mujoco=n / t1, unit="runs/s",
+        ours=60.0 * n / t2, mujoco=60.0 * n / t1, unit="runs/min",
         note=(f"the MuJoCo column is 1 worker here; {strides} strides a run; 1 worker "
               f"{t1:.1f} s, 2 spawned workers {t2:.1f} s (pool start included): "
               f"{t1 / t2:.2f}x; same runs: {'yes' if same else 'NO'}"),
