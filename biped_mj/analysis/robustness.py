@@ -407,13 +407,19 @@ def _batches(n: int, workers: int) -> list[range]:
 def _in_pool(jobs: list[tuple], workers: int, tick: Callable[[int], Any]) -> list[dict]:
     records: list[dict | None] = [None] * len(jobs)
     ctx = multiprocessing.get_context("spawn")  # no state (MuJoCo, numba) forked into workers
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(_run_batch, [jobs[i] for i in b]): b
-                   for b in _batches(len(jobs), workers)}
-        for f in cf.as_completed(futures):
-            for i, rec in zip(futures[f], f.result(), strict=True):
-                records[i] = rec
-            tick(len(futures[f]))
+    try:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = {pool.submit(_run_batch, [jobs[i] for i in b]): b
+                       for b in _batches(len(jobs), workers)}
+            for f in cf.as_completed(futures):
+                for i, rec in zip(futures[f], f.result(), strict=True):
+                    records[i] = rec
+                tick(len(futures[f]))
+    except cf.process.BrokenProcessPool:
+        raise RuntimeError(
+            "a worker of the process pool died before its runs were done (out of memory? or a "
+            "script that runs a sweep without `if __name__ == \"__main__\":` around it, which "
+            "spawned workers re-run on import)") from None
     return records  # type: ignore[return-value]
 
 
