@@ -399,6 +399,8 @@ def test_all_writes_figures_data_and_report_into_out(
 
     monkeypatch.setattr(mainjob, "PUSHES", (5.0,))
     monkeypatch.setattr(mainjob, "PUSH_STRIDE", 0)
+    monkeypatch.setattr(mainjob, "BASELINE_SEEDS", (0,))  # one seed, 2 strides: 43 short runs
+    monkeypatch.setattr(mainjob, "BASELINE_STRIDES", 2)
     monkeypatch.setattr(render, "render_rollout",
                         lambda ro, path, **kw: Path(path).write_bytes(b"mp4"))
     cwd = tmp_path / "cwd"
@@ -410,10 +412,12 @@ def test_all_writes_figures_data_and_report_into_out(
     names = {p.name for p in out.iterdir()}
     assert {"REPRODUCTION.md", "data", "push_recovery.png", "robot_i_run.mp4",
             "robot_ii_tracking.png", "fig09_ngrf_robot_i.png"} <= names
+    assert {"robustness_robot_i", "robustness_robot_ii"} <= names
     assert {p.name for p in (out / "data" / "robot_ii").iterdir()} == {
-        "reference.npz", "rollout.npz", "summary.json"}
-    assert "| strides completed / requested | 7 / 7 | 7 / 7 |" in (
-        out / "REPRODUCTION.md").read_text()
+        "reference.npz", "rollout.npz", "summary.json", "robustness.json"}
+    report = (out / "REPRODUCTION.md").read_text()
+    assert "| strides completed / requested | 7 / 7 | 7 / 7 |" in report
+    assert "## Robustness baseline" in report and "on seeds 0 " in report
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 

@@ -37,6 +37,8 @@ from biped_mj.params import ROBOTS
 PUSHES = (-10.0, -5.0, 5.0, 10.0)  # N s, horizontal, on the torso at a flight apex
 PUSH_STRIDE = 10  # the issue's push test: stride 10, speed back within 20 strides
 REPORT_NAME = "REPRODUCTION.md"  # the report's name inside ``out`` by default
+BASELINE_SEEDS: tuple[int, ...] | None = None  # the robustness suite's own seeds (0-4)
+BASELINE_STRIDES: int | None = None  # the suite's own strides per run (30)
 
 
 def report_row(summary: dict[str, Any]) -> dict[str, str]:
@@ -114,6 +116,45 @@ def main_job(
     return closed
 
 
+BASELINE_TITLE = "Robustness baseline (the tracker under the built-in scenario suite)"
+
+
+def robustness_baseline(out_dir: Path) -> str:
+    """The built-in baseline suite (``analysis.robustness.baseline_sweeps``) for both robots on
+    their consistent gaits: ``robustness.json`` in each robot's data folder, its figures (the
+    survival map over push impulse x event, the survival curves) in ``out_dir/robustness_<r>/``,
+    and the table of cases (survived / runs per case, both robots) as Markdown."""
+    from biped_mj.analysis.robustness import (
+        baseline_sweeps,
+        cases,
+        cases_markdown,
+        default_workers,
+        run_sweep,
+    )
+    from biped_mj.analysis.robustness_figures import write_figures
+
+    sweeps = baseline_sweeps(BASELINE_SEEDS, BASELINE_STRIDES)
+    seeds = sorted({int(v) for sw in sweeps for k, vals in sw.axes if k == "seed" for v in vals})
+    tables = {}
+    for robot in ROBOTS:
+        workers = default_workers(sum(sw.n_runs for sw in sweeps))
+        result = run_sweep(robot, "consistent", sweeps, workers=workers, progress=True)
+        write_json(out_dir / "data" / f"robot_{robot.lower()}" / "robustness.json", result)
+        write_figures(result, out_dir / f"robustness_robot_{robot.lower()}")
+        tables[f"Robot {robot}"] = cases(result)
+        print(f"robot {robot}: robustness baseline {result['survived']} of "
+              f"{result['n_runs']} runs survive")
+    intro = (
+        f"Every case runs the shipped tracker on the consistent gait for {sweeps[0].strides} "
+        f"strides on seeds {', '.join(map(str, seeds))} "
+        "(`biped-mj robustness --robot R --sweep baseline --out DIR`; the suite is "
+        "`biped_mj/scenarios/baseline.json`); a run survives when it completes its strides "
+        "without a fall. Pushes act on the torso at stride 10 for 10 ms. Figures: "
+        "`renders/robustness_robot_i/`, `renders/robustness_robot_ii/`.\n\n"
+    )
+    return intro + cases_markdown(tables)
+
+
 def _main_job(
     out_dir: Path, strides: int, video: bool, report: str | os.PathLike[str] | None,
     report_in_out: Path | None,
@@ -183,7 +224,9 @@ def _main_job(
         )
     push_recovery_figure(pushed, out_dir / "push_recovery.png", PUSH_STRIDE)
     paper_figures(refs, sums, out_dir)
+    robustness = robustness_baseline(out_dir)
     path = out_dir / report_in_out if report_in_out is not None else Path(report)
-    write_report(path, closed_loop=closed, analyses=analyses)
+    write_report(path, closed_loop=closed, analyses=analyses,
+                 extra_sections=[(BASELINE_TITLE, robustness)])
     print(f"main job done in {time.perf_counter() - t0:.0f} s")
     return closed, path
