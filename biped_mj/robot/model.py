@@ -104,6 +104,25 @@ def _geometry(robot: str, params: Params) -> tuple[dict[str, _Point], list[_Poin
     return points, [com1, com2, com3, com4, com5, com6, com7, com8, com9]
 
 
+TermTuple = tuple[tuple[int, float, int, float], ...]  # (angle_col, c0, slide_col, c1) terms
+
+
+def geometry_terms(
+    robot: str, params: Params = PARAMS
+) -> tuple[dict[str, TermTuple], list[TermTuple]]:
+    """The model's geometry as plain data, for other implementations of the same equations
+    (``biped_mj.gait.casadi_model``): the named points (``POINT_NAMES``) and the 9 link COMs,
+    each a tuple of terms ``(angle_col, c0, slide_col, c1)`` meaning (c0 + c1 q[slide_col])
+    u(q[angle_col]) added to the base (x_b, y_b); columns index the 11-vector, c0 in m, c1 in
+    m per m (slide_col unused, 0, where c1 == 0)."""
+    points, coms = _geometry(check_robot(robot), params)
+
+    def plain(p: _Point) -> TermTuple:
+        return tuple((t.angle, t.c0, t.slide, t.c1) for t in p)
+
+    return {k: plain(v) for k, v in points.items()}, [plain(c) for c in coms]
+
+
 _BLOCK = 2048  # samples per pass: keeps the work arrays in cache and each matrix product small
 
 

@@ -1,0 +1,709 @@
+"""Direct collocation of one running stride with a designed impact, solved by IPOPT (CasADi).
+
+The stride is stance [0, T_s] on the toe of links 1-3, then flight [T_s, T], T = T_s + T_f;
+at T the swing toe (links 4-6) lands and the next stride is this one with the legs swapped
+(periodic). Everything is in the paper frame of ``biped_mj.robot.model`` (x forward, y up, m,
+rad, s; Robot II's knee slides in m) with the stance toe at the origin.
+
+Model. The equations of motion are ``casadi_model.CasadiBiped.inverse_dynamics`` (the
+project's analytic model, written once for CasADi, exact first and second derivatives) in
+reduced coordinates ``q_r = [x_b, y_b, q1..q7]`` (9; the arms slaved to the thighs by
+Eqs 13, 14, as every gait file has them: q = Z q_r). At every collocation point the 11 rows of
+
+    ID(Z q_r, Z v, Z a) = [F; A^T [0, tau]]
+
+hold, with ``tau`` (8) the joint torques of ``model.JOINT_NAMES`` (N m; N for Robot II's knees),
+the toe moment zero (a point contact), ``F = [F_t, F_n]`` the ground force on the support toe
+in stance (base rows of q_r, v, a zero) and F = 0 in flight (ballistic COM, constant angular
+momentum). The shoulder torques are whatever keeps the arms slaved.
+
+Transcription: Hermite-Simpson in separated form for the second-order system. Decision
+variables per interval k of length h = T_phase / N: q, v, a, tau, F at the nodes and a, tau,
+F at the midpoint; the acceleration is the quadratic through a_k, a_m, a_k+1, so
+
+    v_k+1 = v_k + h (a_k + 4 a_m + a_k+1) / 6            (Simpson)
+    q_k+1 = q_k + h v_k + h^2 (a_k + 2 a_m) / 6
+    q_m   = q_k + h v_k / 2 + h^2 (7 a_k + 6 a_m - a_k+1) / 96
+    v_m   = v_k + h (5 a_k + 8 a_m - a_k+1) / 24
+
+and the motion is the C2 piecewise quartic that these define (``Stride.sample``): it meets
+the equations of motion exactly at the nodes and midpoints, with fourth-order accuracy in
+between. Why Hermite-Simpson and not trapezoidal: the gait file re-splines the motion and the
+independent model checks the dynamics *between* collocation points; trapezoidal collocation
+has piecewise-linear accelerations (second order; its defects between the points are a few
+N m at the node counts that solve in seconds), Hermite-Simpson is fourth order for one more
+acceleration, torque and force per interval, and its quadratic accelerations make the exported
+motion C2, so the cubic splines of the gait file follow it closely.
+
+Phases and events:
+
+- lift-off at T_s: the stance's last node is the flight's first (q, v, a, tau shared, so the
+  motion is C2 there) and F(T_s) = 0 (the normal force reaches zero); in flight the lifted toe
+  (the base) stays above the ground and is at least ``lift_height`` up from ``lift_time`` after
+  lift-off (a cubic ramp up to it before);
+- touchdown at T: the swing toe is at (v T, 0) with velocity (0, -U) (``touchdown_speed`` U,
+  horizontal ground speed matched); the rigid, perfectly inelastic impact (in the reduced
+  coordinates, so the shoulders hold the arms slaved through it)
+  ``M_r (v+ - v-) = J_r^T Lambda, J_r v+ = 0`` gives the post-impact velocities v+ and the
+  impulse Lambda (N s, decision variables; Lambda_n >= 0, |Lambda_t| <= mu Lambda_n);
+- periodicity: the stance's first state is the relabelled touchdown state, q_0 = S q(T),
+  v_0 = S v+ (``casadi_model.swap_matrix``).
+
+Bounds (``optimize.Bounds``, the shooting optimiser's, without swing-leg retraction, which a
+designed touchdown velocity replaces): friction cone and F_n >= 0 at every stance point, swing
+toe >= clearance in mid-swing (20-75 % of the stride) and >= 0 everywhere, stance ankle and swing
+ankle >= ankle_height, swing ankle >= 0.3 m below the hip, torso lean, ankle, knee and hip
+ranges at every point, joint torques within ``torque_fraction`` of ``params.Actuation``
+(simple bounds). Cost: the energy metric E_abs = int sum_j |tau_j omega_j| dt (J per stride;
+J per metre with a free speed) through positive and negative power slacks p+ - p- = tau omega,
+p+, p- >= 0, plus ``effort_weight`` int sum_j (tau_j / s_j)^2 dt (s_j 150 N m, 1500 N), both by
+Simpson's rule on the collocation points.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_mj.gait.casadi_model import N_RED, CasadiBiped
+from biped_mj.gait.optimize import Bounds
+from biped_mj.gait.spec import GaitSpec
+from biped_mj.params import PARAMS, check_robot
+from biped_mj.robot.model import N_JOINT, col
+
+Array = NDArray[np.float64]
+
+# Gram matrix of the derivatives of the quadratic Lagrange basis on nodes 0, 1/2, 1:
+# int_0^1 (sum_i c_i L_i'(s))^2 ds = c^T G c
+_GRAM = ca.DM(np.array([[7.0, -8.0, 1.0], [-8.0, 16.0, -8.0], [1.0, -8.0, 7.0]]) / 3.0)
+SYM = ca.SX
+COLLOCATION_BOUNDS = Bounds(retraction_window=0.0)  # retraction: replaced by the touchdown design
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What to solve for. Durations in s, speeds in m/s, heights in m."""
+
+    n_stance: int = 16  # collocation intervals in stance
+    n_flight: int = 12  # and in flight
+    speed: float = PARAMS.run.speed  # m/s; the initial guess when ``free_speed``
+    stance: float = PARAMS.run.stance  # s; the initial guess when ``free_timing``
+    flight: float = PARAMS.run.flight  # s
+    free_timing: bool = False
+    free_speed: bool = False
+    touchdown_speed: float = 0.4  # m/s, downward velocity of the landing toe
+    lift_height: float = 0.01  # m, lifted toe at least this high ...
+    lift_time: float = 0.03  # s, ... this long after lift-off
+    stance_range: tuple[float, float] = (0.12, 0.45)  # s, with free timing
+    flight_range: tuple[float, float] = (0.06, 0.35)  # s
+    speed_range: tuple[float, float] = (1.0, 6.0)  # m/s, with a free speed
+    effort_weight: float = 2.0  # J per (unit effort^2 s), regulariser
+    rate_weight: float = 1.0  # J per unit of the rate regulariser below
+    torque_rate_scale: float = 0.01  # s: int (0.01 s dtau/dt / s_j)^2 dt per unit
+    jerk_scale: float = 0.01  # s: int (0.01 s da/dt / 50)^2 dt per unit
+    force_rate_scale: float = 0.01  # s: int (0.01 s dF/dt / body weight)^2 dt per unit
+    bounds: Bounds = COLLOCATION_BOUNDS
+    max_iter: int = 500
+    track_iter: int = 40  # iterations of the first stage (nearest consistent gait to the guess)
+    tol: float = 1e-8
+
+
+@dataclass
+class Stride:
+    """A solved stride: collocation points of both phases and the touchdown.
+
+    ``t`` (n,) s, the nodes and midpoints in time order, stance first (the lift-off node once,
+    as stance); ``q, v, a`` (n, 9) reduced coordinates (stance base rows zero), ``tau`` (n, 8)
+    joint torques, ``force`` (n, 2) [F_t, F_n] N (zero in flight); ``node`` (n,) True at nodes.
+    Per phase the nodes are ``t_nodes[phase]`` (N + 1,). ``v_plus`` (9,) post-impact reduced
+    velocities in this stride's labels, ``impulse`` (2,) N s on the landing toe.
+    """
+
+    robot: str
+    settings: Settings
+    stance: float
+    flight: float
+    speed: float
+    t: Array
+    phase: Array  # 0 stance, 1 flight
+    node: Array
+    q: Array
+    v: Array
+    a: Array
+    tau: Array
+    force: Array
+    v_plus: Array
+    impulse: Array
+    e_abs: float  # J per stride, by Simpson on the collocation points
+    effort: float  # the regulariser's value, J
+    seconds: float
+    iterations: int
+    status: str
+    success: bool
+    constraint_violation: float
+    x_opt: Array = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def stride(self) -> float:
+        return self.stance + self.flight
+
+    @property
+    def length(self) -> float:
+        return self.speed * self.stride
+
+    def intervals(self) -> list[tuple[float, float, Array]]:
+        """(t_k, h, indices of [node k, midpoint, node k+1]) of every interval, time order."""
+        out = []
+        idx = np.flatnonzero(self.node)
+        for i0, i1 in zip(idx[:-1], idx[1:], strict=True):
+            out.append((self.t[i0], self.t[i1] - self.t[i0], np.array([i0, i0 + 1, i1])))
+        return out
+
+    def sample(self, t: Array) -> tuple[Array, Array, Array]:
+        """The collocated motion at times ``t`` (N,) in [0, T]: reduced q, v, a (N, 9) each,
+        from each interval's quadratic acceleration (C2 piecewise quartic positions). At T
+        the pre-impact state."""
+        t = np.asarray(t, dtype=float)
+        ivs = self.intervals()
+        starts = np.array([iv[0] for iv in ivs])
+        k = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(ivs) - 1)
+        q = np.empty((len(t), N_RED))
+        v, a = np.empty_like(q), np.empty_like(q)
+        for j, (t0, h, ii) in enumerate(ivs):
+            sel = k == j
+            if not sel.any():
+                continue
+            s = ((t[sel] - t0) / h)[:, None]
+            a0, am, a1 = self.a[ii[0]], self.a[ii[1]], self.a[ii[2]]
+            l0, l1, l2 = 2 * s**2 - 3 * s + 1, -4 * s**2 + 4 * s, 2 * s**2 - s
+            i0, i1, i2 = 2 * s**3 / 3 - 1.5 * s**2 + s, -4 * s**3 / 3 + 2 * s**2, \
+                2 * s**3 / 3 - 0.5 * s**2
+            j0, j1, j2 = s**4 / 6 - s**3 / 2 + s**2 / 2, -(s**4) / 3 + 2 * s**3 / 3, \
+                s**4 / 6 - s**3 / 6
+            a[sel] = a0 * l0 + am * l1 + a1 * l2
+            v[sel] = self.v[ii[0]] + h * (a0 * i0 + am * i1 + a1 * i2)
+            q[sel] = self.q[ii[0]] + h * s * self.v[ii[0]] + h**2 * (a0 * j0 + am * j1 + a1 * j2)
+        return q, v, a
+
+
+# ------------------------------------------------------------------------------ the NLP
+class _StopAfter(ca.Callback):
+    """IPOPT iteration callback that stops the solve after ``limit`` iterations (None: never),
+    so one solver serves both stages of ``CollocationProblem.solve``."""
+
+    def __init__(self) -> None:
+        ca.Callback.__init__(self)
+        self.limit: int | None = None
+        self.count = 0
+        self._names = ca.nlpsol_out()
+        self.construct("stop_after", {})
+
+    def get_n_in(self) -> int:
+        return len(self._names)
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return self._names[i]
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity(0, 0)  # the iterate is not needed, only the call
+
+    def eval(self, arg):  # noqa: ANN001 - CasADi's signature
+        self.count += 1
+        if self.limit is not None and self.count > self.limit:
+            self.count = 0
+            return [1]
+        return [0]
+
+class _Builder:
+    """Decision variables (scaled: physical = scale * symbol), constraints and bounds."""
+
+    def __init__(self) -> None:
+        self.syms: list[ca.SX] = []
+        self.lbx: list[Array] = []
+        self.ubx: list[Array] = []
+        self.x0: list[Array] = []
+        self.scale: list[Array] = []
+        self.g: list[ca.SX] = []
+        self.lbg: list[Array] = []
+        self.ubg: list[Array] = []
+        self.tags: list[str] = []  # what each constraint row is, for diagnostics
+        self.n = 0
+
+    def var(self, name: str, n: int, x0, scale, lb=-np.inf, ub=np.inf) -> tuple[ca.SX, slice]:
+        s = SYM.sym(name, n)
+        scale = np.broadcast_to(np.asarray(scale, dtype=float), (n,)).copy()
+        self.syms.append(s)
+        self.scale.append(scale)
+        self.x0.append(np.broadcast_to(np.asarray(x0, dtype=float), (n,)) / scale)
+        self.lbx.append(np.broadcast_to(np.asarray(lb, dtype=float), (n,)) / scale)
+        self.ubx.append(np.broadcast_to(np.asarray(ub, dtype=float), (n,)) / scale)
+        sl = slice(self.n, self.n + n)
+        self.n += n
+        return s * ca.DM(scale), sl
+
+    def eq(self, expr: ca.SX, scale: float | Array = 1.0, tag: str = "") -> None:
+        self.ineq(expr, 0.0, 0.0, scale, tag)
+
+    def ineq(self, expr: ca.SX, lb=0.0, ub=np.inf, scale: float | Array = 1.0,
+             tag: str = "") -> None:
+        expr = ca.vec(expr)
+        n = expr.shape[0]
+        self.tags += [tag] * n
+        sc = np.broadcast_to(np.asarray(scale, dtype=float), (n,))
+        self.g.append(expr / ca.DM(sc))
+        self.lbg.append(np.broadcast_to(np.asarray(lb, dtype=float), (n,)) / sc)
+        self.ubg.append(np.broadcast_to(np.asarray(ub, dtype=float), (n,)) / sc)
+
+
+@dataclass
+class Guess:
+    """Initial values at the collocation points (time order as ``Stride.t``) and events."""
+
+    stance: float
+    flight: float
+    speed: float
+    q: Array  # (n, 9)
+    v: Array
+    a: Array
+    tau: Array  # (n, 8)
+    force: Array  # (n, 2)
+    v_plus: Array  # (9,)
+    impulse: Array  # (2,)
+
+
+def point_times(stance: float, flight: float, n_s: int, n_f: int) -> tuple[Array, Array, Array]:
+    """Times (n,), phase (n,) and node flags (n,) of the collocation points, time order."""
+    ts = np.arange(2 * n_s + 1) * stance / (2 * n_s)
+    tf = stance + np.arange(1, 2 * n_f + 1) * flight / (2 * n_f)
+    t = np.r_[ts, tf]
+    phase = np.r_[np.zeros(len(ts), int), np.ones(len(tf), int)]
+    node = np.r_[np.arange(len(ts)) % 2 == 0, np.arange(1, len(tf) + 1) % 2 == 0]
+    return t, phase, node
+
+
+class CollocationProblem:
+    """The NLP of one stride of ``robot`` for ``settings`` (see the module docstring)."""
+
+    def __init__(self, robot: str, settings: Settings | None = None) -> None:
+        settings = settings or Settings()
+        self.robot = check_robot(robot)
+        self.settings = settings
+        self.cm = CasadiBiped(robot)
+        m = self.cm.model
+        self.bw = m.total_mass * PARAMS.g
+        act = PARAMS.actuation
+        knee = act.knee if robot == "I" else act.knee_force
+        self.torque_limit = settings.bounds.torque_fraction * np.array(
+            [act.ankle, knee, act.hip, act.hip, knee, act.ankle, act.shoulder, act.shoulder])
+        self.effort_scale = np.array([150.0] * 8)
+        if robot == "II":
+            self.effort_scale[[1, 4]] = 1500.0
+        self.tau_scale = np.where(self.effort_scale > 1000, 1000.0, 100.0)
+        a_mat = m.joint_matrix  # (9, 9)
+        self.A = a_mat
+        self.rate_map = a_mat[1:] @ self.cm.Z[2:]  # (8, 9): joint rates from reduced rates
+        self._build()
+
+    # ---------------------------------------------------------------- symbolic pieces
+    def _point_functions(self) -> None:
+        cm, z = self.cm, ca.DM(self.cm.Z)
+        q = ca.SX.sym("q", N_RED)
+        v = ca.SX.sym("v", N_RED)
+        a = ca.SX.sym("a", N_RED)
+        tau = ca.SX.sym("tau", N_JOINT)
+        f = ca.SX.sym("f", 2)
+        qf, vf, af = z @ q, z @ v, z @ a
+        gen = cm.inverse_dynamics(qf, vf, af)
+        rhs = ca.vertcat(f, ca.DM(self.A.T) @ ca.vertcat(0.0, tau))
+        self.f_dyn = ca.Function("dyn", [q, v, a, tau, f], [gen - rhs])
+        pts = cm.points(qf)
+        self.f_points = ca.Function("pts", [q], [pts])
+        jw = cm.toe_w_jacobian(qf) @ z  # (2, 9)
+        mr = z.T @ cm.mass_matrix(qf) @ z
+        self.f_toe_w = ca.Function("toe_w", [q, v], [pts[:, cm.point_index["toe_w"]], jw @ v])
+        vp = ca.SX.sym("vp", N_RED)
+        lam = ca.SX.sym("lam", 2)
+        self.f_impact = ca.Function("impact", [q, v, vp, lam],
+                                    [ca.vertcat(mr @ (vp - v) - jw.T @ lam, jw @ vp)])
+
+    def _build(self) -> None:
+        st = self.settings
+        bd = st.bounds
+        self._point_functions()
+        b = _Builder()
+        self.builder = b
+        n_s, n_f = st.n_stance, st.n_flight
+        # phase durations and speed
+        if st.free_timing:
+            ts, self._i_ts = b.var("T_s", 1, st.stance, 0.1, *st.stance_range)
+            tf, self._i_tf = b.var("T_f", 1, st.flight, 0.1, *st.flight_range)
+        else:
+            ts, tf = ca.DM(st.stance), ca.DM(st.flight)
+            self._i_ts = self._i_tf = None
+        if st.free_speed:
+            speed, self._i_v = b.var("speed", 1, st.speed, 1.0, *st.speed_range)
+        else:
+            speed, self._i_v = ca.DM(st.speed), None
+        self.t_nom, self.phase, self.node = point_times(st.stance, st.flight, n_s, n_f)
+        n_pt = len(self.t_nom)
+        self._slices: dict[str, list[slice | None]] = {
+            k: [] for k in ("q", "v", "a", "tau", "f", "pp", "pn")}
+        tl = self.torque_limit
+        q_scale = np.ones(N_RED)
+        pts_q, pts_v, pts_a, pts_tau, pts_f, pts_pp, pts_pn = ([] for _ in range(7))
+        base_fix = np.r_[0.0, 0.0, np.full(7, np.inf)]
+        for i in range(n_pt):
+            stance = self.phase[i] == 0
+            if self.node[i]:
+                lo = -base_fix if stance else -np.inf
+                hi = base_fix if stance else np.inf
+                q, sq = b.var(f"q{i}", N_RED, 0.0, q_scale, lo, hi)
+                v, sv = b.var(f"v{i}", N_RED, 0.0, 5.0, lo, hi)
+            else:
+                q = v = None
+                sq = sv = None
+            # the lift-off node (last stance node) has zero base acceleration like all stance
+            lo = -base_fix if stance else -np.inf
+            hi = base_fix if stance else np.inf
+            a, sa = b.var(f"a{i}", N_RED, 0.0, 50.0, lo, hi)
+            tau, stau = b.var(f"tau{i}", N_JOINT, 0.0, self.tau_scale, -tl, tl)
+            if stance:
+                f, sf = b.var(f"f{i}", 2, 0.0, self.bw)
+            else:
+                f, sf = ca.DM.zeros(2), None
+            pp, spp = b.var(f"pp{i}", N_JOINT, 0.0, 300.0, 0.0)
+            pn, spn = b.var(f"pn{i}", N_JOINT, 0.0, 300.0, 0.0)
+            for lst, x in ((pts_q, q), (pts_v, v), (pts_a, a), (pts_tau, tau), (pts_f, f),
+                           (pts_pp, pp), (pts_pn, pn)):
+                lst.append(x)
+            for k, s_ in (("q", sq), ("v", sv), ("a", sa), ("tau", stau), ("f", sf),
+                          ("pp", spp), ("pn", spn)):
+                self._slices[k].append(s_)
+        # midpoint states and the defects, interval by interval
+        node_idx = np.flatnonzero(self.node)
+        e_abs = 0.0
+        effort = 0.0
+        rate = 0.0
+        for i0, i1 in zip(node_idx[:-1], node_idx[1:], strict=True):
+            im = i0 + 1
+            fl = self.phase[i1] == 1
+            h = (tf / n_f) if fl else (ts / n_s)
+            q0, v0, a0 = pts_q[i0], pts_v[i0], pts_a[i0]
+            q1, v1, a1 = pts_q[i1], pts_v[i1], pts_a[i1]
+            am = pts_a[im]
+            pts_q[im] = q0 + h * v0 / 2 + h**2 * (7 * a0 + 6 * am - a1) / 96
+            pts_v[im] = v0 + h * (5 * a0 + 8 * am - a1) / 24
+            dq = q1 - q0 - h * v0 - h**2 * (a0 + 2 * am) / 6
+            dv = v1 - v0 - h * (a0 + 4 * am + a1) / 6
+            rows = slice(0, N_RED) if fl else slice(2, N_RED)
+            b.eq(dq[rows], 1e-3, tag="defect q")
+            b.eq(dv[rows], 1e-2, tag="defect v")
+            for w, i in ((1.0, i0), (4.0, im), (1.0, i1)):
+                e_abs = e_abs + h / 6 * w * ca.sum1(pts_pp[i] + pts_pn[i])
+                effort = effort + h / 6 * w * ca.sumsqr(pts_tau[i] / self.effort_scale)
+            # int |d tau/dt|^2 and int |da/dt|^2 of the quadratic interpolants, exactly
+            tq = ca.horzcat(pts_tau[i0], pts_tau[im], pts_tau[i1]) / ca.DM(self.effort_scale)
+            aq = ca.horzcat(a0, am, a1) / 50.0
+            fq = ca.horzcat(pts_f[i0], pts_f[im], pts_f[i1]) / self.bw
+            rate = rate + (ca.sum1(ca.sum2((tq @ _GRAM) * tq)) * st.torque_rate_scale**2
+                           + ca.sum1(ca.sum2((aq @ _GRAM) * aq)) * st.jerk_scale**2
+                           + ca.sum1(ca.sum2((fq @ _GRAM) * fq)) * st.force_rate_scale**2) / h
+        # every point: dynamics, power slacks, path bounds
+        length = speed * (ts + tf)
+        dyn_scale = np.r_[self.bw, self.bw, np.full(7, 100.0), 10.0, 10.0]
+        rate_map = ca.DM(self.rate_map)
+        t_frac = self.t_nom / (st.stance + st.flight)
+        mid_swing = (t_frac > 0.2) & (t_frac < 0.75)
+        lo_j, hi_j = self._joint_ranges()
+        ji = self.cm.point_index
+        i_lo = node_idx[n_s]
+        for i in range(n_pt):
+            q, v, a, tau, f = pts_q[i], pts_v[i], pts_a[i], pts_tau[i], pts_f[i]
+            b.eq(self.f_dyn(q, v, a, tau, f), dyn_scale, tag=f"dynamics {i}")
+            b.eq(pts_pp[i] - pts_pn[i] - tau * (rate_map @ v), 100.0, tag="power")
+            pts = self.f_points(q)
+            stance = self.phase[i] == 0
+            if stance:
+                ft, fn = f[0], f[1]
+                if i != i_lo:  # at lift-off F = 0 (an equality below)
+                    b.ineq(ca.vertcat(fn, bd.mu * fn - ft, bd.mu * fn + ft), scale=self.bw,
+                           tag="cone")
+                b.ineq(pts[1, ji["ankle_s"]], bd.ankle_height, scale=0.01, tag="ankle_s")
+            else:
+                tau_lift = (self.t_nom[i] - st.stance) / st.flight * tf
+                ramp = st.lift_height * ca.fmin(1.0, (tau_lift / st.lift_time) ** 3)
+                b.ineq(q[1] - ramp, scale=0.01, tag="lift ramp")
+            if i < n_pt - 1:
+                b.ineq(pts[1, ji["toe_w"]], bd.clearance if mid_swing[i] else 0.0, scale=0.01,
+                       tag="toe_w")
+            b.ineq(pts[1, ji["ankle_w"]], bd.ankle_height, scale=0.01, tag="ankle_w")
+            b.ineq(pts[1, ji["hip"]] - pts[1, ji["ankle_w"]], bd.ankle_below_hip, scale=0.01,
+                   tag="hip-ankle_w")
+            b.ineq(q[col(7)], bd.torso[0], bd.torso[1], tag="torso")
+            b.ineq(ca.DM(self.A[1:7] @ self.cm.Z[2:]) @ q, lo_j, hi_j, tag="joint range")
+        # lift-off: the normal (and so the tangential) force reaches zero
+        b.eq(pts_f[i_lo], self.bw, tag="lift-off force")
+        # touchdown, impact and periodicity
+        i_td = n_pt - 1
+        qT, vT = pts_q[i_td], pts_v[i_td]
+        toe_p, toe_v = self.f_toe_w(qT, vT)
+        b.eq(toe_p - ca.vertcat(length, 0.0), 1e-3, tag="touchdown position")
+        b.eq(toe_v - ca.DM([0.0, -st.touchdown_speed]), 1e-2, tag="touchdown velocity")
+        vp, self._i_vp = b.var("v_plus", N_RED, 0.0, 5.0)
+        lam, self._i_lam = b.var("impulse", 2, 0.0, 50.0)
+        b.eq(self.f_impact(qT, vT, vp, lam), 10.0, tag="impact")
+        b.ineq(ca.vertcat(lam[1], bd.mu * lam[1] - lam[0], bd.mu * lam[1] + lam[0]), scale=10.0,
+               tag="impulse cone")
+        swap = ca.DM(self.cm.S)
+        b.eq((pts_q[0] - swap @ qT)[2:], 1e-3, tag="periodic q")
+        b.eq((pts_v[0] - swap @ vp)[2:], 1e-2, tag="periodic v")
+        # cost
+        cost = e_abs + st.effort_weight * effort + st.rate_weight * rate
+        if st.free_speed:
+            cost = cost / length
+        # homotopy parameters: p = [w_energy, w_track, q_ref (n_pt x 9, row-major)]
+        self.p = ca.SX.sym("p", 2 + n_pt * N_RED)
+        q_ref = ca.reshape(self.p[2:], N_RED, n_pt)
+        track = 0.0
+        for i in range(n_pt):
+            if self.node[i]:
+                track = track + ca.sumsqr((pts_q[i] - q_ref[:, i])[2:]) / 0.05**2
+        track = track / n_pt
+        self.track_expr = track
+        cost = self.p[0] * cost + self.p[1] * track
+        self.e_abs_expr, self.effort_expr, self.cost_expr = e_abs, effort, cost
+        self.x = ca.vertcat(*b.syms)
+        self.g = ca.vertcat(*b.g)
+        self.lbx, self.ubx = np.concatenate(b.lbx), np.concatenate(b.ubx)
+        self.lbg, self.ubg = np.concatenate(b.lbg), np.concatenate(b.ubg)
+        self.scale = np.concatenate(b.scale)
+        self.tags = b.tags
+        self.f_g = ca.Function("g", [self.x], [self.g])
+        self.pts = dict(q=pts_q, v=pts_v, a=pts_a, tau=pts_tau, f=pts_f)
+        self.f_report = ca.Function(
+            "report", [self.x],
+            [ca.horzcat(*pts_q).T,
+             ca.horzcat(*pts_v).T, ca.horzcat(*pts_a).T, ca.horzcat(*pts_tau).T,
+             ca.horzcat(*[ca.DM.zeros(2) + x for x in pts_f]).T, ts, tf, speed, vp, lam,
+             e_abs, effort])
+
+    def _joint_ranges(self) -> tuple[Array, Array]:
+        bd = self.settings.bounds
+        knee = bd.knee_flexion if self.robot == "I" else bd.slide
+        rng = [bd.ankle, knee, bd.hip, bd.hip, knee, bd.ankle]
+        return np.array([r[0] for r in rng]), np.array([r[1] for r in rng])
+
+    # ------------------------------------------------------------------------ solving
+    def initial_point(self, guess: Guess) -> Array:
+        """The scaled decision vector of ``guess`` (``Guess`` at this problem's points)."""
+        x0 = np.concatenate(self.builder.x0).copy() * self.scale  # physical defaults
+        if self._i_ts is not None:
+            x0[self._i_ts] = guess.stance
+            x0[self._i_tf] = guess.flight
+        if self._i_v is not None:
+            x0[self._i_v] = guess.speed
+        for key, arr in (("q", guess.q), ("v", guess.v), ("a", guess.a), ("tau", guess.tau),
+                         ("f", guess.force)):
+            for i, sl in enumerate(self._slices[key]):
+                if sl is not None:
+                    x0[sl] = arr[i]
+        x0[self._i_vp] = guess.v_plus
+        x0[self._i_lam] = guess.impulse
+        x = x0 / self.scale
+        self._set_slacks(x, guess.tau * (guess.v @ self.rate_map.T))
+        return np.clip(x, self.lbx, self.ubx)
+
+    def _set_slacks(self, x: Array, power: Array) -> None:
+        """Write p+ = max(P, 0) + 1, p- = max(-P, 0) + 1 (W) into the scaled vector."""
+        for i, (sp, sn) in enumerate(zip(self._slices["pp"], self._slices["pn"], strict=True)):
+            x[sp] = (np.maximum(power[i], 0.0) + 1.0) / 300.0
+            x[sn] = (np.maximum(-power[i], 0.0) + 1.0) / 300.0
+
+    def solve(self, guess: Guess, print_level: int = 0) -> Stride:
+        """Solve from ``guess`` with IPOPT (exact Hessian, MUMPS); deterministic."""
+        t0 = time.perf_counter()
+        st = self.settings
+        nlp = {"x": self.x, "f": self.cost_expr / 100.0, "g": self.g, "p": self.p}
+        opts = {
+            "ipopt.print_level": print_level, "print_time": False,
+            "ipopt.max_iter": st.max_iter, "ipopt.tol": st.tol,
+            "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
+            "ipopt.sb": "yes",
+        }
+        stop = _StopAfter()
+        opts["iteration_callback"] = stop
+        solver = ca.nlpsol("collocation", "ipopt", nlp, opts)
+        x0 = self.initial_point(guess)
+        bounds = dict(lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        # stage 1, a few iterations towards the consistent gait nearest the guess (tracking
+        # cost, energy weighted 1 %); stage 2, the energy problem from there (warm start)
+        stop.limit, stop.count = st.track_iter, 0
+        sol = solver(x0=x0, p=np.r_[0.01, 100.0, guess.q.ravel()], **bounds)
+        self.stage1 = dict(solver.stats())
+        stop.limit = None
+        sol = solver(x0=sol["x"], p=np.r_[1.0, 0.0, guess.q.ravel()], lam_x0=sol["lam_x"],
+                     lam_g0=sol["lam_g"], **bounds)
+        stats = solver.stats()
+        x = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        viol = float(np.max(np.r_[self.lbg - g, g - self.ubg, 0.0]))
+        out = self.f_report(x)
+        q, v, a, tau, f = (np.asarray(o) for o in out[:5])
+        ts, tf, speed = (float(o) for o in out[5:8])
+        vp, lam = np.asarray(out[8]).ravel(), np.asarray(out[9]).ravel()
+        t = np.r_[self.t_nom[self.phase == 0] * ts / st.stance,
+                  ts + (self.t_nom[self.phase == 1] - st.stance) * tf / st.flight]
+        return Stride(
+            robot=self.robot, settings=st, stance=ts, flight=tf, speed=speed, t=t,
+            phase=self.phase.copy(), node=self.node.copy(), q=q, v=v, a=a, tau=tau, force=f,
+            v_plus=vp, impulse=lam, e_abs=float(out[10]), effort=float(out[11]),
+            seconds=time.perf_counter() - t0, iterations=int(stats["iter_count"]),
+            status=str(stats["return_status"]), success=bool(stats["success"]),
+            constraint_violation=viol, x_opt=x,
+        )
+
+
+# ------------------------------------------------------------------------- initial guesses
+def impact_map(cm: CasadiBiped, q: Array, v: Array) -> tuple[Array, Array]:
+    """Post-impact reduced velocities (9,) and toe impulse (2,) N s of the swing toe landing
+    at reduced state (q, v) (rigid, perfectly inelastic, no slip), numerically."""
+    z = cm.Z
+    qf = z @ q
+    mr = z.T @ np.asarray(cm.mass_matrix(qf)) @ z
+    jw = np.asarray(cm.toe_w_jacobian(qf)) @ z
+    kkt = np.block([[mr, -jw.T], [jw, np.zeros((2, 2))]])
+    sol = np.linalg.solve(kkt, np.r_[mr @ v, 0.0, 0.0])
+    return sol[:N_RED], sol[N_RED:]
+
+
+def guess_from_trajectory(problem: CollocationProblem, traj) -> Guess:
+    """Initial values from a gait (``trajectory.GaitTrajectory``): its motion sampled at the
+    collocation points, each phase stretched to this problem's durations; torques and ground
+    force from the model's inverse dynamics (the toe moment the gait needs is dropped)."""
+    st = problem.settings
+    cm, model = problem.cm, problem.cm.model
+    src_s, src_f = traj.spec.stance_s, traj.spec.flight_s
+    t, ph = problem.t_nom, problem.phase
+    stance = ph == 0
+    r_s, r_f = src_s / st.stance, src_f / st.flight
+    t_src = np.where(stance, t * r_s, src_s + (t - st.stance) * r_f)
+    t_src = np.minimum(t_src, src_s + src_f - 1e-9)
+    s = traj.sample(t_src)
+    rate = np.where(stance, r_s, r_f)[:, None]
+    q, qd, qdd = s.q.copy(), s.qd * rate, s.qdd * rate**2
+    toe0 = traj.sample(np.array([0.0])).q[0, :2]
+    q[:, :2] -= toe0
+    q[stance, :2] = 0.0
+    qd[stance, :2] = 0.0
+    qdd[stance, :2] = 0.0
+    z = cm.Z
+    qr, vr, ar = q[:, :N_RED], qd[:, :N_RED], qdd[:, :N_RED]
+    gf = model.generalized_forces(qr @ z.T, vr @ z.T, ar @ z.T, "flight")
+    tau, _ = model.joint_torques(gf[:, 2:])
+    force = np.where(stance[:, None], gf[:, :2], 0.0)
+    vp, lam = impact_map(cm, qr[-1], vr[-1])
+    speed = float(traj.spec.speed_mps)
+    return Guess(stance=st.stance, flight=st.flight, speed=speed if st.free_speed else st.speed,
+                 q=qr, v=vr, a=ar, tau=np.clip(tau, -problem.torque_limit, problem.torque_limit),
+                 force=force, v_plus=vp, impulse=lam)
+
+
+# ------------------------------------------------------------------------------ gait file
+def breakpoint_times(stride: Stride, step: float = 1e-3, grade: int = 8,
+                     ratio: float = 1.6) -> Array:
+    """Breakpoint times (n,) over [0, T) of one stride: every collocation node, each interval
+    cut into equal pieces of at most ``step``, and ``grade`` more breakpoints geometrically
+    towards touchdown on both sides (spacing ``step`` / ``ratio``^k), so the cubic splines'
+    ringing at the impact's velocity jump stays within a few milliseconds of it."""
+    t_nodes = stride.t[stride.node]
+    pieces = []
+    for t0, t1 in zip(t_nodes[:-1], t_nodes[1:], strict=True):
+        m = int(np.ceil((t1 - t0) / step - 1e-9))
+        pieces.append(t0 + (t1 - t0) * np.arange(m) / m)
+    t = np.concatenate(pieces)
+    big_t = stride.stride
+    fine = step / ratio ** np.arange(1, grade + 1)
+    near = np.r_[fine, big_t - fine]
+    t = np.unique(np.r_[t, near])
+    return t[(t >= 0.0) & (t < big_t)]
+
+
+def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
+    """The stride as a gait file (``spec.GaitSpec``): hip, ankles, feet and torso at the
+    breakpoints of ``breakpoint_times`` of both strides of the cycle (the second is the first
+    with the legs swapped, one stride length ahead), so the common spline + inverse-kinematics
+    pipeline reproduces the motion; cost, bounds and settings in the extra fields."""
+    cm = CasadiBiped(stride.robot)
+    model = cm.model
+    t = breakpoint_times(stride)
+    q, _, _ = stride.sample(t)
+    qf = q @ cm.Z.T
+    pts = model.points(qf)
+    shift = np.array([stride.length, 0.0])
+    legs = {
+        "hip": (pts["hip"], pts["hip"] + shift),
+        "ankle_1": (pts["ankle_s"], pts["ankle_w"] + shift),
+        "ankle_6": (pts["ankle_w"], pts["ankle_s"] + shift),
+    }
+    angles = {
+        "foot_1": (qf[:, col(1)], qf[:, col(6)]),
+        "foot_6": (qf[:, col(6)], qf[:, col(1)]),
+        "torso": (qf[:, col(7)], qf[:, col(7)]),
+    }
+    tt = np.r_[t, t + stride.stride]
+    channels: dict[str, dict[str, Array]] = {}
+    for c, (a, b) in legs.items():
+        xy = np.vstack([a, b])
+        channels[c] = {"t_s": tt, "x_m": xy[:, 0], "y_m": xy[:, 1]}
+    for c, (a, b) in angles.items():
+        channels[c] = {"t_s": tt, "q_rad": np.r_[a, b]}
+    st = stride.settings
+    bw = model.total_mass * PARAMS.g
+    stance = stride.phase == 0
+    return GaitSpec(
+        name=name, speed_mps=stride.speed, stance_s=stride.stance, flight_s=stride.flight,
+        channels=channels, robot=stride.robot,
+        description=(
+            f"Running gait of Robot {stride.robot} by direct collocation "
+            f"(`biped-mj gait optimize --robot {stride.robot} --method collocation`): "
+            "Hermite-Simpson on the analytic model (CasADi, IPOPT with exact Hessians), zero "
+            "toe moment in stance, ballistic flight, lift-off at zero normal force, a rigid "
+            f"impact at touchdown with the toe landing at {st.touchdown_speed:g} m/s, periodic "
+            "with the legs swapped; breakpoints every <= 1 ms, graded towards touchdown."
+        ),
+        sources=[
+            "biped_mj.gait.collocation (direct collocation, biped_mj.gait.casadi_model)",
+            "ankle height: Winter, Biomechanics and Motor Control of Human Movement, 2009",
+        ],
+        extra={
+            "method": "collocation",
+            "cost": {
+                "objective": "E_abs + effort_weight * effort + rate_weight * rate "
+                             "(per metre with a free speed)",
+                "E_abs_J": stride.e_abs,
+                "effort": stride.effort,
+                "peak_Fn_bw": float(stride.force[stance, 1].max() / bw),
+                "solve_s": stride.seconds,
+                "iterations": stride.iterations,
+                "status": stride.status,
+                "constraint_violation": stride.constraint_violation,
+            },
+            "bounds": asdict(st.bounds),
+            "collocation": {k: v for k, v in asdict(st).items() if k != "bounds"},
+            "touchdown": {
+                "toe_velocity_mps": [0.0, -st.touchdown_speed],
+                "impulse_Ns": [float(x) for x in stride.impulse],
+                "v_plus": [float(x) for x in stride.v_plus],
+            },
+        },
+    )
