@@ -65,3 +65,77 @@ def test_slaving_and_swap(robot):
     np.testing.assert_array_equal((s @ s)[2:, 2:], np.eye(7))
     qn = z @ (s @ qr)
     assert qn[col(8)] == qn[col(4)] and qn[col(9)] == qn[col(3) if robot == "I" else col(2)]
+
+
+# ----------------------------------------------------------------- the shipped gaits, checked
+# independently: the file through the spline + inverse-kinematics pipeline, the dynamics from
+# the sympy Lagrangian of tests/paper_reference.py on a 0.25 ms grid. Tolerances (stated):
+# outside +-2 ms of touchdown (the rigid impact's velocity jump, which C2 splines cannot carry;
+# the graded breakpoints confine their ringing to < 2 ms) toe moment <= 10 N m, flight force
+# <= 30 N and moment <= 40 N m (measured 6.0 / 4.7 N m, 17.6 / 20.3 N, 6.6 / 28.8 N m for
+# I / II: the Hermite-Simpson motion between collocation points, not round-off), F_n >= -0.2 %
+# body weight, |F_t| <= 0.55 F_n where F_n > 1 % body weight, periodic with the legs swapped to
+# 1e-9, the landing toe's velocity extrapolated to touchdown within 0.05 m/s of (0, -U), the
+# lifted toe >= 1 cm 30 ms after lift-off.
+@pytest.fixture(scope="module", params=ROBOTS)
+def shipped(request):
+    import paper_reference as ref
+
+    from biped_mj.gait.trajectory import load_trajectory
+
+    robot = request.param
+    traj = load_trajectory("collocated", robot)
+    t = np.arange(0.0, traj.cycle_s, 2.5e-4)
+    s = traj.sample(t)
+    gf = np.vstack([
+        ref.generalized_forces(robot, s.q[i:i + 500], s.qd[i:i + 500], s.qdd[i:i + 500],
+                               s.phase[i:i + 500])
+        for i in range(0, len(t), 500)
+    ])
+    _, toe = ref.joint_torques(robot, gf[:, 2:])
+    local = np.mod(t, traj.stride_s)
+    away = (local > 2e-3) & (local < traj.stride_s - 2e-3)
+    return robot, traj, s, gf, toe, away
+
+
+def test_shipped_collocated_gait_dynamics(shipped):
+    robot, traj, s, gf, toe, away = shipped
+    st, fl = (s.phase == 0) & away, (s.phase == 1) & away
+    assert np.abs(toe[st]).max() <= 10.0
+    assert np.abs(gf[fl, :2]).max() <= 30.0
+    assert np.abs(toe[fl]).max() <= 40.0
+    weight = Biped(robot).total_mass * PARAMS.g
+    fn, ft = gf[st, 1], gf[st, 0]
+    assert fn.min() >= -2e-3 * weight
+    loaded = fn > 0.01 * weight
+    assert np.all(np.abs(ft[loaded]) <= 0.55 * fn[loaded])
+    assert traj.spec.extra["method"].startswith("collocation")
+    lam_t, lam_n = traj.spec.extra["touchdown"]["impulse_Ns"]
+    assert lam_n > 0 and abs(lam_t) <= 0.5 * lam_n + 1e-6  # on the cone edge: solver tol
+
+
+def test_shipped_collocated_gait_events(shipped):
+    robot, traj, *_ = shipped
+    model, spec = Biped(robot), traj.spec
+    big_t = traj.stride_s
+    tt = np.linspace(0.01, big_t - 0.01, 7)
+    a, b = traj.sample(tt), traj.sample(tt + big_t)
+    np.testing.assert_allclose(b.q[:, 2:], a.q[:, 2:], atol=1e-9)
+    np.testing.assert_allclose(b.qd[:, 2:], a.qd[:, 2:], atol=1e-9)
+    u = spec.extra["collocation"]["touchdown_speed"]
+    e = traj.sample(big_t - np.array([4e-3, 8e-3]))
+    _, v, _ = model.point("toe_w", e.q, e.qd)
+    np.testing.assert_allclose(2 * v[0] - v[1], [0.0, -u], atol=0.05)
+    lift = traj.sample(np.array([spec.stance_s + 0.03]))
+    assert lift.q[0, 1] >= 0.0099
+
+
+@pytest.mark.parametrize("robot", ["II"])
+def test_coarse_collocation_converges(robot):
+    from biped_mj.gait.collocation import Settings, optimize_collocation, to_gait_spec
+    from biped_mj.gait.trajectory import GaitTrajectory
+
+    res = optimize_collocation(robot, "paper", Settings(n_stance=8, n_flight=6))
+    assert res.success, res.status
+    assert res.constraint_violation <= 1e-6
+    GaitTrajectory(to_gait_spec(res), robot)  # validates through the common pipeline

@@ -88,8 +88,8 @@ COLLOCATION_BOUNDS = Bounds(retraction_window=0.0)  # retraction: replaced by th
 class Settings:
     """What to solve for. Durations in s, speeds in m/s, heights in m."""
 
-    n_stance: int = 16  # collocation intervals in stance
-    n_flight: int = 12  # and in flight
+    n_stance: int = 14  # collocation intervals in stance
+    n_flight: int = 10  # and in flight
     speed: float = PARAMS.run.speed  # m/s; the initial guess when ``free_speed``
     stance: float = PARAMS.run.stance  # s; the initial guess when ``free_timing``
     flight: float = PARAMS.run.flight  # s
@@ -103,9 +103,9 @@ class Settings:
     speed_range: tuple[float, float] = (1.0, 6.0)  # m/s, with a free speed
     effort_weight: float = 2.0  # J per (unit effort^2 s), regulariser
     rate_weight: float = 1.0  # J per unit of the rate regulariser below
-    torque_rate_scale: float = 0.01  # s: int (0.01 s dtau/dt / s_j)^2 dt per unit
-    jerk_scale: float = 0.01  # s: int (0.01 s da/dt / 50)^2 dt per unit
-    force_rate_scale: float = 0.01  # s: int (0.01 s dF/dt / body weight)^2 dt per unit
+    torque_rate_scale: float = 0.2  # s: int (0.2 s dtau/dt / s_j)^2 dt per unit
+    jerk_scale: float = 0.06  # s: int (0.06 s da/dt / 50)^2 dt per unit
+    force_rate_scale: float = 0.06  # s: int (0.06 s dF/dt / body weight)^2 dt per unit
     bounds: Bounds = COLLOCATION_BOUNDS
     max_iter: int = 500
     track_iter: int = 40  # iterations of the first stage (nearest consistent gait to the guess)
@@ -707,3 +707,17 @@ def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
             },
         },
     )
+
+
+def optimize_collocation(robot: str, start: str = "paper",
+                         settings: Settings | None = None) -> Stride:
+    """Solve the stride of ``robot`` from the gait ``start`` ("paper", "consistent" or a gait
+    file), deterministically (IPOPT with MUMPS, fixed options)."""
+    from biped_mj.gait.trajectory import load_trajectory
+
+    t0 = time.perf_counter()
+    pb = CollocationProblem(robot, settings)
+    guess = guess_from_trajectory(pb, load_trajectory(start, robot))
+    res = pb.solve(guess)
+    res.seconds = time.perf_counter() - t0  # build and solve
+    return res

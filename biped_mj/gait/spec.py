@@ -295,6 +295,8 @@ def gait_path(name_or_path: str, robot: str) -> Path:
         return GAIT_DIR / "paper.json"
     if name_or_path == "consistent":
         return GAIT_DIR / f"consistent_{robot.lower()}.json"
+    if name_or_path == "collocated":
+        return GAIT_DIR / f"collocated_{robot.lower()}.json"
     return Path(name_or_path)
 
 
