@@ -111,7 +111,9 @@ def _cmd_gait(args: argparse.Namespace) -> None:
     from biped_mj.app.commands import optimize_cmd
 
     optimize_cmd(robot=args.robot, start=args.start, out=args.out, quick=args.quick,
-                 overwrite_builtin=args.overwrite_builtin)
+                 overwrite_builtin=args.overwrite_builtin, method=args.method,
+                 speed=args.speed, stance=args.stance, flight=args.flight,
+                 free_timing=args.free_timing, touchdown_speed=args.touchdown_speed)
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
@@ -190,6 +192,20 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, type=_path,
                     help="the .json gait file to write (never the built-in one unless "
                     "--overwrite-builtin)")
+    sp.add_argument("--method", choices=("shooting", "collocation"), default="shooting",
+                    help="shooting: the shape-knot optimiser (the shipped consistent gaits); "
+                    "collocation: direct collocation with a designed impact (IPOPT)")
+    sp.add_argument("--speed", type=float, default=None,
+                    help="collocation: running speed, m/s (default 2.0)")
+    sp.add_argument("--stance", type=float, default=None,
+                    help="collocation: stance duration, s (default 0.267)")
+    sp.add_argument("--flight", type=float, default=None,
+                    help="collocation: flight duration, s (default 0.2)")
+    sp.add_argument("--free-timing", action="store_true",
+                    help="collocation: stance and flight durations free (--stance, --flight "
+                    "are the initial guess)")
+    sp.add_argument("--touchdown-speed", type=float, default=None,
+                    help="collocation: downward speed of the landing toe, m/s (default 0.4)")
     sp.add_argument("--overwrite-builtin", action="store_true",
                     help="allow --out inside the package's built-in gait directory: the "
                     "maintainers' way to regenerate the shipped gait, e.g. --out "

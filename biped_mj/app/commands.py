@@ -152,7 +152,9 @@ def report_cmd(out: str | os.PathLike[str] = "REPRODUCTION.md") -> Path:
 
 def optimize_cmd(
     robot: str, start: str, out: str | os.PathLike[str], quick: bool = False,
-    overwrite_builtin: bool = False,
+    overwrite_builtin: bool = False, method: str = "shooting", speed: float | None = None,
+    stance: float | None = None, flight: float | None = None, free_timing: bool = False,
+    touchdown_speed: float | None = None,
 ) -> Path:
     """``biped-mj gait optimize``: write the consistent gait of ``robot`` to the .json file
     ``out`` (atomically).
@@ -175,6 +177,12 @@ def optimize_cmd(
     from biped_mj.gait import optimize as opt
     from biped_mj.gait.spec import save_gait
 
+    if method == "collocation":
+        return _collocation_cmd(robot, start, path, speed, stance, flight, free_timing,
+                                touchdown_speed)
+    if any(x is not None for x in (speed, stance, flight, touchdown_speed)) or free_timing:
+        raise ValueError("--speed, --stance, --flight, --free-timing and --touchdown-speed "
+                         "need --method collocation")
     x0 = opt.starting_knots(robot, start)
     if opt.ROBOT_METHOD[robot] == "slsqp":
         res = opt.optimize_gait_slsqp(
@@ -195,6 +203,42 @@ def optimize_cmd(
         f"robot {robot}: consistent gait -> {path} in {res.seconds:.1f} s "
         f"({res.iterations} evaluations); knots moved {rep['knot_change_rms_rad']:.3f} rad RMS "
         f"from {start!r}"
+    )
+    return path
+
+
+def _collocation_cmd(
+    robot: str, start: str, path: Path, speed: float | None, stance: float | None,
+    flight: float | None, free_timing: bool, touchdown_speed: float | None,
+) -> Path:
+    """``biped-mj gait optimize --method collocation``: solve and write the gait file."""
+    from dataclasses import replace
+
+    from biped_mj.gait import collocation as col
+    from biped_mj.gait.spec import save_gait
+
+    given = {"speed": speed, "stance": stance, "flight": flight,
+             "touchdown_speed": touchdown_speed}
+    for key, v in given.items():
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise ValueError(f"--{key.replace('_', '-')} {v!r} must be a number > 0")
+    settings = replace(col.Settings(), free_timing=free_timing,
+                       **{k: v for k, v in given.items() if v is not None})
+    res = col.optimize_collocation(robot, start, settings)
+    if not res.success:
+        raise ValueError(f"robot {robot}: collocation did not converge ({res.status}, "
+                         f"{res.iterations} iterations, constraint violation "
+                         f"{res.constraint_violation:.2g}); nothing written")
+    spec = col.to_gait_spec(res)
+    spec.extra["method"] = (
+        f"collocation from {start!r} (`biped-mj gait optimize --robot {robot} --method "
+        f"collocation --from {start}`)"
+    )
+    save_gait(spec, path)
+    print(
+        f"robot {robot}: collocated gait -> {path} in {res.seconds:.1f} s ({res.iterations} "
+        f"iterations); E_abs {res.e_abs:.1f} J per stride, stance {res.stance:.3f} s, flight "
+        f"{res.flight:.3f} s, {res.speed:.2f} m/s, touchdown {settings.touchdown_speed:g} m/s"
     )
     return path
 
