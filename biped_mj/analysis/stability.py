@@ -19,9 +19,17 @@ step's motion (~1e-3 in rad and rad/s): a central difference of one stride then 
 jump as often as a slope, whatever its step. Instead each of the 2 x 17 starts z* +- eps e_i
 is followed over ``STRIDES_PER_START`` strides and the linear map A with dz_{k+1} = A dz_k
 (dz: the deviation from the unperturbed restart from z*, stride by stride) is fitted to all
-these transitions (204) by total least squares (``fit_linear_map``; the jumps are in both
-dz_k and dz_{k+1}): the jumps average out, and a decay over several strides is what stability
-means.
+these transitions (204): the jumps average out, and a decay over several strides is what
+stability means.
+
+The fit is ordinary least squares (``fit_linear_map``). The jumps are real: a touchdown one
+step earlier changes the state that the next stride starts from, so they are process noise,
+dz_{k+1} = A dz_k + w_k with w_k independent of dz_k, under which least squares is consistent
+(total least squares, used before, assumes the opposite, noise in the measurement of dz_k,
+and its eigenvalues depend on the units of the coordinates: 0.7 or 1.9 for Robot I with the
+rates in other units). Least squares is equivariant: z -> S z gives S A S^-1, so the
+multipliers do not depend on units. A 95 % interval of the largest modulus comes from a
+bootstrap over the 34 perturbed paths (``BOOTSTRAP_SAMPLES`` resamples, fixed seed).
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ Array = NDArray[np.float64]
 
 N_SECTION = 17
 STRIDES_PER_START = 6  # strides followed from each perturbed start
+BOOTSTRAP_SAMPLES = 400  # resamples of the perturbed paths for the interval
 
 
 class ReturnMap:
@@ -122,13 +131,39 @@ class ReturnMap:
 
 
 def fit_linear_map(before: Array, after: Array) -> Array:
-    """A (d, d) with after ~ before @ A^T, by total least squares: both sides carry the same
-    event-timing noise, and ordinary least squares would shrink A (errors in the variables).
-    ``before``, ``after``: (n, d) deviations, n >= 2 d."""
-    d = before.shape[1]
-    _, _, vt = np.linalg.svd(np.hstack([before, after]))
-    v = vt.T
-    return (-v[:d, d:] @ np.linalg.inv(v[d:, d:])).T
+    """A (d, d) with after ~ before @ A^T by ordinary least squares; ``before``, ``after``:
+    (n, d) deviations, n >= d. Equivariant: before S, after S give S^-1 A S for any invertible
+    S (``tests/test_stability.py``), so the eigenvalues do not depend on units."""
+    return np.linalg.lstsq(before, after, rcond=None)[0].T
+
+
+def _leading(before: Array, after: Array) -> float:
+    return float(np.abs(np.linalg.eigvals(fit_linear_map(before, after))).max())
+
+
+def bootstrap_interval(paths: list[Array], level: float = 0.95,
+                       samples: int | None = None, seed: int = 0) -> tuple[float, float]:
+    """The ``level`` percentile interval of the largest multiplier modulus over resamples of
+    whole paths (each (strides + 1, d): the deviations of one perturbed start)."""
+    samples = samples or BOOTSTRAP_SAMPLES
+    rng = np.random.default_rng(seed)
+    values = []
+    for _ in range(samples):
+        pick = [paths[i] for i in rng.integers(0, len(paths), len(paths))]
+        b, a = transitions(pick)
+        try:
+            values.append(_leading(b, a))
+        except np.linalg.LinAlgError:  # a resample without enough distinct paths
+            continue
+    lo, hi = np.percentile(values, [50 * (1 - level), 50 * (1 + level)])
+    return float(lo), float(hi)
+
+
+def transitions(paths: list[Array]) -> tuple[Array, Array]:
+    """(before, after): dz_k and dz_k+1 of every transition of ``paths``."""
+    before = [dev[k] for dev in paths for k in range(len(dev) - 1)]
+    after = [dev[k + 1] for dev in paths for k in range(len(dev) - 1)]
+    return np.array(before), np.array(after)
 
 
 def floquet(
@@ -151,7 +186,7 @@ def floquet(
     # the unperturbed restart from z*, against which each perturbed path is measured (a restart
     # is not exactly the running loop: the solver's warm start and the tracker's memory are new)
     ref = [z_star] + rm.follow(z_star, base, base_rate, support, settle, STRIDES_PER_START)
-    before, after = [], []
+    paths = []
     bar = tqdm(range(N_SECTION), desc=f"floquet robot {robot}", disable=not progress,
                leave=False)
     for i in bar:
@@ -160,10 +195,10 @@ def floquet(
             dz[i] = sign * eps
             path = [z_star + dz] + rm.follow(z_star + dz, base, base_rate, support, settle,
                                              STRIDES_PER_START)
-            dev = [z - z0 for z, z0 in zip(path, ref, strict=True)]
-            before += dev[:-1]
-            after += dev[1:]
-    jac = fit_linear_map(np.array(before), np.array(after))
+            paths.append(np.array([z - z0 for z, z0 in zip(path, ref, strict=True)]))
+    before, after = transitions(paths)
+    jac = fit_linear_map(before, after)
+    ci = bootstrap_interval(paths)
     mult = np.linalg.eigvals(jac)
     order = np.argsort(-np.abs(mult))
     mult = mult[order]
@@ -180,6 +215,9 @@ def floquet(
         "multipliers_imag": mult.imag,
         "multipliers_abs": np.abs(mult),
         "max_abs_multiplier": float(np.abs(mult).max()),
+        "max_abs_multiplier_ci95": list(ci),
+        "estimator": "ordinary least squares over all transitions; 95 % bootstrap interval "
+                     "over the perturbed paths",
         "stable": bool(np.abs(mult).max() < 1.0),
         "section_change_per_stride": conv,
         "fixed_point": z_star,
