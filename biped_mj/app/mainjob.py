@@ -141,7 +141,7 @@ def robustness_baseline(out_dir: Path) -> str:
         result = run_sweep(robot, "consistent", sweeps, workers=workers, progress=True)
         write_json(out_dir / "data" / f"robot_{robot.lower()}" / "robustness.json", result)
         write_figures(result, out_dir / f"robustness_robot_{robot.lower()}")
-        tables[f"Robot {robot}"] = cases(result)
+        tables[robot] = cases(result)
         print(f"robot {robot}: robustness baseline {result['survived']} of "
               f"{result['n_runs']} runs survive")
     intro = (
