@@ -227,3 +227,17 @@ def write_json(path: str | os.PathLike[str], data: dict[str, Any]) -> Path:
 def write_npz(path: str | os.PathLike[str], **arrays: Any) -> Path:
     """``np.savez_compressed`` through a temporary file and a rename."""
     return atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
+
+
+def read_json(path: str | os.PathLike[str], where: str) -> Any:
+    """The JSON value in the file ``path``; a one-line ``ValueError`` starting with ``where``
+    when it cannot be read or is not JSON (the caller checks that the file exists, and says
+    what is allowed when it does not)."""
+    import json
+
+    try:
+        return json.loads(Path(path).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{where} is not valid JSON: {e}") from None
+    except OSError as e:
+        raise ValueError(f"{where} cannot be read: {e.strerror}") from None

@@ -24,6 +24,18 @@ from biped_mj.robot.pinned import pinned_model
 
 Array = NDArray[np.float64]
 
+
+def egl_available() -> bool:
+    """Whether an offscreen GL context can be made here (MuJoCo's Renderer on a tiny frame)."""
+    from biped_mj.sim.rules import load_model
+
+    m, _ = load_model("I")
+    try:
+        mujoco.Renderer(m, 16, 16).close()
+    except Exception:
+        return False
+    return True
+
 SLIDE_COLS = {"I": (), "II": (col(3), col(5))}
 
 

@@ -18,27 +18,19 @@ import sys
 import warnings
 
 import gymnasium
-import mujoco
 import numpy as np
 import pytest
+from conftest import egl_available
 from gymnasium.utils.env_checker import check_env
 
 import biped_mj.envs as E
 from biped_mj.envs.run_env import ENERGY_WEIGHT, LIFTOFF_FORCE, TOUCHDOWN_FORCE
 from biped_mj.sim.rollout import ClosedLoop, simulate
-from biped_mj.sim.rules import load_model
 
 ROBOTS = ("I", "II")
 TOL = 1e-9
 
 
-def _egl_available() -> bool:
-    m, _ = load_model("I")
-    try:
-        mujoco.Renderer(m, 16, 16).close()
-    except Exception:
-        return False
-    return True
 
 
 def test_import_biped_mj_does_not_import_gymnasium() -> None:
@@ -61,7 +53,7 @@ def test_registered_env_passes_gymnasiums_checker(robot: str) -> None:
     assert isinstance(env.unwrapped, E.BipedRunEnv) and env.unwrapped.robot == robot
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        check_env(env.unwrapped, skip_render_check=not _egl_available())
+        check_env(env.unwrapped, skip_render_check=not egl_available())
     other = [str(w.message) for w in seen if "infinity" not in str(w.message)]
     assert not other
     env.close()
@@ -205,7 +197,7 @@ def test_touchdown_counter() -> None:
 
 
 def test_rgb_array_render() -> None:
-    if not _egl_available():
+    if not egl_available():
         pytest.skip("EGL offscreen rendering is unavailable here")
     env = E.BipedRunEnv("II", render_mode="rgb_array", width=64, height=48)
     env.reset(seed=0)

@@ -16,25 +16,17 @@ import subprocess
 import sys
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
+from conftest import egl_available
 
 from biped_mj.sim.rollout import ClosedLoop
-from biped_mj.sim.rules import load_model
 from controllers.base import FLIGHT, STANCE, Controller
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 
 
-def _egl_available() -> bool:
-    m, _ = load_model("I")
-    try:
-        mujoco.Renderer(m, 16, 16).close()
-    except Exception:
-        return False
-    return True
 
 
 def test_custom_controller_satisfies_the_protocol_and_runs(
@@ -72,7 +64,7 @@ def test_custom_controller_as_a_script() -> None:
 def test_quickstart_runs(tmp_path: Path) -> None:
     """Small settings: 2 strides, 0.3 s of 64 x 48 video (10 frames); the video part only
     where offscreen rendering works (else 0 s: none)."""
-    video = _egl_available()
+    video = egl_available()
     env = dict(os.environ, BIPED_QUICKSTART_OUT=str(tmp_path), BIPED_QUICKSTART_STRIDES="2",
                BIPED_QUICKSTART_VIDEO_S="0.3" if video else "0",
                BIPED_QUICKSTART_WIDTH="64", BIPED_QUICKSTART_HEIGHT="48")

@@ -59,6 +59,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from tqdm import tqdm
 
+from biped_mj.io import read_json
 from biped_mj.params import check_robot
 from biped_mj.sim.rules import SimulationError
 from biped_mj.sim.scenario import Scenario
@@ -227,12 +228,7 @@ def load_sweeps(path: str | os.PathLike[str]) -> list[Sweep]:
         builtin = ", ".join(sorted(f.stem for f in BUILTIN_DIR.glob("*.json")))
         raise ValueError(f"{where}: no such file; allowed: a sweep JSON file or a built-in "
                          f"one ({builtin})")
-    try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{where} is not valid JSON: {e}") from None
-    except OSError as e:
-        raise ValueError(f"{where} cannot be read: {e.strerror}") from None
+    data = read_json(p, where)
     stem = re.sub(r"[^A-Za-z0-9_-]", "_", p.stem)[:64] or "sweep"
     return parse_sweeps(data, where, name=stem)
 

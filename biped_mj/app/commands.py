@@ -9,7 +9,6 @@ costs nothing and leaves nothing behind. An output directory is replaced whole
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from biped_mj.io import (
     check_writable_file,
     inside,
     no_mujoco_log_file,
+    read_json,
     write_json,
     write_npz,
 )
@@ -251,12 +251,7 @@ def load_scenario(path: str | os.PathLike[str], strides: int | None = None) -> S
     where = f"--scenario {os.fspath(path)!r}"
     if not p.is_file():
         raise ValueError(f"{where}: no such file; allowed: a scenario JSON file")
-    try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{where} is not valid JSON: {e}") from None
-    except OSError as e:
-        raise ValueError(f"{where} cannot be read: {e.strerror}") from None
+    data = read_json(p, where)
     try:
         scenario = Scenario.from_json(data)
     except ValueError as e:

@@ -71,7 +71,7 @@ from numpy.typing import NDArray
 
 from biped_mj.gait.casadi_model import N_RED, CasadiBiped
 from biped_mj.gait.optimize import Bounds
-from biped_mj.gait.spec import GaitSpec
+from biped_mj.gait.spec import GaitSpec, cycle_channels
 from biped_mj.params import PARAMS, check_robot
 from biped_mj.robot.model import N_JOINT, col
 
@@ -648,25 +648,7 @@ def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
     t = breakpoint_times(stride)
     q, _, _ = stride.sample(t)
     qf = q @ cm.Z.T
-    pts = model.points(qf)
-    shift = np.array([stride.length, 0.0])
-    legs = {
-        "hip": (pts["hip"], pts["hip"] + shift),
-        "ankle_1": (pts["ankle_s"], pts["ankle_w"] + shift),
-        "ankle_6": (pts["ankle_w"], pts["ankle_s"] + shift),
-    }
-    angles = {
-        "foot_1": (qf[:, col(1)], qf[:, col(6)]),
-        "foot_6": (qf[:, col(6)], qf[:, col(1)]),
-        "torso": (qf[:, col(7)], qf[:, col(7)]),
-    }
-    tt = np.r_[t, t + stride.stride]
-    channels: dict[str, dict[str, Array]] = {}
-    for c, (a, b) in legs.items():
-        xy = np.vstack([a, b])
-        channels[c] = {"t_s": tt, "x_m": xy[:, 0], "y_m": xy[:, 1]}
-    for c, (a, b) in angles.items():
-        channels[c] = {"t_s": tt, "q_rad": np.r_[a, b]}
+    channels = cycle_channels(model.points(qf), qf, t, stride.length, stride.stride)
     st = stride.settings
     bw = model.total_mass * PARAMS.g
     stance = stride.phase == 0

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares, minimize
 from tqdm import tqdm
 
-from biped_mj.gait.spec import GaitSpec
+from biped_mj.gait.spec import GaitSpec, cycle_channels
 from biped_mj.gait.stride import N_LEG_JOINTS, StrideResult, StrideShooter
 from biped_mj.params import PARAMS, check_robot
 from biped_mj.robot.model import col
@@ -381,25 +381,7 @@ def to_gait_spec(res: OptimizeResult, name: str = "consistent") -> GaitSpec:
     r = sh.integrate(res.x)
     q = r.q[0, :-1]  # the last grid point is the next stride's first
     t = sh.t[:-1]
-    pts = m.points(q)
-    shift = np.array([pb.length, 0.0])
-    legs = {
-        "hip": (pts["hip"], pts["hip"] + shift),
-        "ankle_1": (pts["ankle_s"], pts["ankle_w"] + shift),
-        "ankle_6": (pts["ankle_w"], pts["ankle_s"] + shift),
-    }
-    angles = {
-        "foot_1": (q[:, col(1)], q[:, col(6)]),
-        "foot_6": (q[:, col(6)], q[:, col(1)]),
-        "torso": (q[:, col(7)], q[:, col(7)]),
-    }
-    tt = np.r_[t, t + sh.stride]
-    channels: dict[str, dict[str, Array]] = {}
-    for c, (a, b) in legs.items():
-        xy = np.vstack([a, b])
-        channels[c] = {"t_s": tt, "x_m": xy[:, 0], "y_m": xy[:, 1]}
-    for c, (a, b) in angles.items():
-        channels[c] = {"t_s": tt, "q_rad": np.r_[a, b]}
+    channels = cycle_channels(m.points(q), q, t, pb.length, sh.stride)
     rep = res.report()
     return GaitSpec(
         name=name,

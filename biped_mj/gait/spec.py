@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.io import atomic_write_text
+from biped_mj.robot.model import col
 
 Array = NDArray[np.float64]
 
@@ -300,3 +301,28 @@ def gait_path(name_or_path: str, robot: str) -> Path:
     return Path(name_or_path)
 
 
+def cycle_channels(points: dict[str, Array], q: Array, t: Array, length: float,
+                   stride_s: float) -> dict[str, dict[str, Array]]:
+    """The channels of a gait file from one stride's motion: ``points`` (``Biped.points`` of
+    ``q``: "hip", "ankle_s", "ankle_w", each (n, 2), m), ``q`` (n, 11) and ``t`` (n,) s in
+    [0, stride_s); the cycle's second stride is the first with the legs swapped, ``length`` m
+    ahead (leg A of the file is the first stride's support leg)."""
+    shift = np.array([length, 0.0])
+    legs = {
+        "hip": (points["hip"], points["hip"] + shift),
+        "ankle_1": (points["ankle_s"], points["ankle_w"] + shift),
+        "ankle_6": (points["ankle_w"], points["ankle_s"] + shift),
+    }
+    angles = {
+        "foot_1": (q[:, col(1)], q[:, col(6)]),
+        "foot_6": (q[:, col(6)], q[:, col(1)]),
+        "torso": (q[:, col(7)], q[:, col(7)]),
+    }
+    tt = np.r_[t, t + stride_s]
+    channels: dict[str, dict[str, Array]] = {}
+    for c, (a, b) in legs.items():
+        xy = np.vstack([a, b])
+        channels[c] = {"t_s": tt, "x_m": xy[:, 0], "y_m": xy[:, 1]}
+    for c, (a, b) in angles.items():
+        channels[c] = {"t_s": tt, "q_rad": np.r_[a, b]}
+    return channels

@@ -33,7 +33,6 @@ and the base is its toe with its true rates.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +47,7 @@ from biped_mj.gait.spec import (
     spec_from_json,
     value_keys,
 )
+from biped_mj.io import read_json
 from biped_mj.params import PARAMS, Params, check_robot
 from biped_mj.robot.model import N_COORD, col
 
@@ -88,10 +88,7 @@ def _load(name_or_path: str, robot: str, params: Params) -> GaitTrajectory:
                          "or the path of a gait JSON file")
     if not path.is_file():
         raise ValueError(f"gait {str(path)!r} is not a file")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"gait file {str(path)!r} is not valid JSON: {e}") from None
+    data = read_json(path, f"gait file {str(path)!r}")
     spec = spec_from_json(data, where=f"gait file {str(path)!r}")
     spec.source = str(path.resolve())
     return validate(spec, robot, params, where=f"gait file {str(path)!r}")
