@@ -13,6 +13,17 @@ import sys
 __version__ = "0.1.0"  # keep equal to pyproject.toml's version (tests/test_layout.py)
 
 
+def version() -> str:
+    """The installed distribution's version, else ``__version__`` (a source tree on the path)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("biped_mj")
+    except PackageNotFoundError:
+        return __version__
+
+
 def _choose_gl_backend() -> None:
     headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     if sys.platform.startswith("linux") and headless:

@@ -11,6 +11,8 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+import biped_mj
+
 
 class UsageError(Exception):
     """A bad value given on the command line: printed as one line, exit status 2."""
@@ -39,17 +41,6 @@ def _path(text: str) -> str:
     if not text.strip():
         raise argparse.ArgumentTypeError(f"invalid value {text!r}; allowed: a non-empty path")
     return text
-
-
-def _version() -> str:
-    try:
-        from importlib.metadata import PackageNotFoundError, version
-
-        return version("biped_mj")
-    except (ImportError, PackageNotFoundError):
-        import biped_mj
-
-        return biped_mj.__version__
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -153,7 +144,7 @@ def _cmd_all(args: argparse.Namespace) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The ``biped-mj`` argument parser."""
     p = _Parser(prog="biped-mj", description=__doc__.splitlines()[0].replace("``", ""))
-    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}",
+    p.add_argument("--version", action="version", version=f"%(prog)s {biped_mj.version()}",
                    help="print the package version and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
 

@@ -11,12 +11,9 @@ number of strides and returns the per-step log with its complete summary: the ru
 from __future__ import annotations
 
 import dataclasses
-import importlib.metadata
-import re
 import sys
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -48,22 +45,6 @@ EVENT_ROOM = 8  # controller event-log slots kept free during a chunk
 NOISE_BLOCK = 1024  # steps of sensor noise drawn from one stream
 NOISE_STREAM = 0x5E45E  # the sensor noise's stream of a scenario's seed
 COMPILING_MESSAGE = "compiling kernels (once; later runs load them from the cache) ..."
-_PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
-
-
-def project_version() -> str:
-    """The installed biped_mj's version; else ``biped_mj.__version__``; else pyproject's."""
-    try:
-        return importlib.metadata.version("biped_mj")
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    if isinstance(getattr(biped_mj, "__version__", None), str):
-        return biped_mj.__version__
-    try:
-        found = re.search(r'^version\s*=\s*"([^"]+)"', _PYPROJECT.read_text(), re.MULTILINE)
-    except OSError:
-        found = None
-    return found.group(1) if found else "0.1.0"
 
 
 def push_dict(push: Push | None) -> dict[str, Any] | None:
@@ -327,7 +308,7 @@ def simulate(
         "controller": type(ctl).__name__,
         "controller_module": type(ctl).__module__,
         # what it ran with
-        "biped_mj_version": project_version(),
+        "biped_mj_version": biped_mj.version(),
         "mujoco_version": mujoco.__version__,
         "timestep_s": float(m.opt.timestep),
         "compiled_loop": loop.compiled,
