@@ -33,6 +33,16 @@ def _given(out: str | os.PathLike[str], what: str) -> str:
     return str(text)
 
 
+def _check_creatable(parent: Path, text: str, what: str) -> None:
+    """The nearest existing ancestor of ``parent`` (itself included) is a writable directory."""
+    while not parent.exists() and not parent.is_symlink():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{what} {text!r} is not writable ({parent} is not a directory)")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{what} {text!r} is not writable (no write permission on {parent})")
+
+
 def check_writable_dir(out: str | os.PathLike[str], what: str = "--out") -> Path:
     """Return ``out`` as a Path if it can be created or written as a directory, else raise a
     one-line ValueError (``what`` names the option in it)."""
@@ -40,13 +50,7 @@ def check_writable_dir(out: str | os.PathLike[str], what: str = "--out") -> Path
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise ValueError(f"{what} {text!r} exists and is not a directory; allowed: a directory")
-    parent = path if path.exists() else path.parent
-    while not parent.exists() and not parent.is_symlink():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{what} {text!r} is not writable ({parent} is not a directory)")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{what} {text!r} is not writable (no write permission on {parent})")
+    _check_creatable(path if path.exists() else path.parent, text, what)
     return path
 
 
@@ -64,13 +68,7 @@ def check_writable_file(path: str | os.PathLike[str], what: str = "--out",
         raise ValueError(f"{what} {text!r} is a directory; allowed: a file path")
     if p.exists() and not os.access(p, os.W_OK):
         raise ValueError(f"{what} {text!r} is not writable (no write permission on the file)")
-    parent = p.parent
-    while not parent.exists() and not parent.is_symlink():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{what} {text!r} is not writable ({parent} is not a directory)")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{what} {text!r} is not writable (no write permission on {parent})")
+    _check_creatable(p.parent, text, what)
     return p
 
 
