@@ -312,6 +312,9 @@ def run_line(s: dict, out: str | os.PathLike[str]) -> str:
     v = s.get("speed_mps")
     speed = (f"speed {v:.3f} m/s" if isinstance(v, float | int) and np.isfinite(v)
              else "no steady speed")
+    if s.get("metrics_before_fall") and s.get("metrics_strides") and "speed " in speed:
+        covered = s["metrics_strides"]
+        speed += f" over strides {covered[0]}-{covered[-1]}, before the fall"
     if s["fell"]:
         head = (f"robot {robot}: FELL at stride {done} ({s['fall_reason']}); {done} of {asked} "
                 "strides completed")
