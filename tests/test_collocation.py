@@ -139,3 +139,91 @@ def test_coarse_collocation_converges(robot):
     assert res.success, res.status
     assert res.constraint_violation <= 1e-6
     GaitTrajectory(to_gait_spec(res), robot)  # validates through the common pipeline
+
+
+# ------------------------------------------------- free timing, the speed family, file size
+@pytest.fixture(scope="module")
+def coarse_family():
+    """A coarse two-speed family of Robot II (8 + 6 intervals; about 14 s on 2 cores)."""
+    from biped_mj.gait.collocation import Settings
+    from biped_mj.gait.family import solve_family
+
+    settings = Settings(n_stance=8, n_flight=6)
+    records, strides = solve_family("II", [2.0, 2.25], settings=settings)
+    return settings, records, strides
+
+
+def test_free_timing_is_per_metre_inside_human_bounds(coarse_family):
+    settings, records, strides = coarse_family
+    assert all(r.success for r in records), [r.status for r in records]
+    lo_s, hi_s = settings.stance_range
+    lo_f, hi_f = settings.flight_range
+    assert (lo_s, hi_s, lo_f, hi_f) == (0.15, 0.35, 0.05, 0.25)
+    for r in records:
+        assert lo_s - 1e-6 <= r.stance_s <= hi_s + 1e-6
+        assert lo_f - 1e-6 <= r.flight_s <= hi_f + 1e-6
+        # per metre, not per stride: the stride is not driven to the shortest one allowed
+        assert r.stance_s > lo_s + 0.05
+        assert r.stride_length_m == pytest.approx(r.speed_mps * (r.stance_s + r.flight_s))
+        weight = Biped("II").total_mass * PARAMS.g
+        assert r.cost_of_transport == pytest.approx(
+            r.e_abs_J_per_stride / (weight * r.stride_length_m))
+    # the flight's lower bound binds (no elastic storage: every bounce costs work twice)
+    assert any("flight at its lower bound" in b for b in records[0].on_bounds)
+
+
+def test_family_continues_from_the_neighbour(coarse_family):
+    _, records, strides = coarse_family
+    assert [r.speed_mps for r in records] == [2.0, 2.25]
+    assert records[0].warm_from is None and records[1].warm_from == 2.0
+    assert records[1].how.startswith("warm")
+    assert records[1].iterations < records[0].iterations
+    assert set(strides) == {2.0, 2.25}
+    assert strides[2.25].speed == 2.25
+
+
+def test_family_gait_file_small_and_energy_reproduced(coarse_family, tmp_path):
+    """A family file (3 ms breakpoints away from touchdown, values rounded to 1e-7) stays
+    small, and `analyze` finds the optimiser's E_abs within 10 % (not 2 %: see below)."""
+    from biped_mj.analysis.inverse_dynamics import analyze
+    from biped_mj.app.commands import FAMILY_DECIMALS, FAMILY_STEP_S
+    from biped_mj.gait.collocation import to_gait_spec
+    from biped_mj.gait.spec import save_gait
+
+    _, _, strides = coarse_family
+    st = strides[2.0]
+    path = save_gait(to_gait_spec(st, step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS),
+                     tmp_path / "g.json")
+    assert path.stat().st_size < 150_000
+    summary = analyze("II", str(path))[1]
+    # measured: +7 % on this coarse grid, +3 % on the default one (14 + 10 intervals), at
+    # analyze's 1000 samples a stride; the excess grows with finer sampling (the splines
+    # through the touchdown's velocity jump), so it is a bound on the file, not a convergence
+    assert summary["energy_abs_J_per_stride"] == pytest.approx(st.e_abs, rel=0.10)
+
+
+def test_parse_speeds():
+    from biped_mj.gait.family import parse_speeds
+
+    assert parse_speeds("1.5:4.5:0.25") == [1.5 + 0.25 * k for k in range(13)]
+    assert parse_speeds("3,2") == [2.0, 3.0]
+    for bad in ("4:1:0.5", "1:2:0", "a:b:c", "0.1,2", ""):
+        with pytest.raises(ValueError, match="--speeds"):
+            parse_speeds(bad)
+
+
+def test_report_compares_energy_on_the_collocated_gaits():
+    from biped_mj.analysis.report import PAPER, _collocated_section
+
+    text, found = _collocated_section()
+    assert set(found) == {"I", "II"}
+    ratio = found["I"]["energy_abs_J_per_stride"] / found["II"]["energy_abs_J_per_stride"]
+    assert f"| {ratio:.2f} |" in text and f"{PAPER['energy_ratio']:.2f}" in text
+    assert "per stride (speed and timing fixed)" in text
+
+
+def test_bench_collocation_row_skipped_when_quick():
+    from biped_mj.app.bench import BENCHMARKS, bench_collocation
+
+    assert bench_collocation in BENCHMARKS
+    assert bench_collocation(True) == []

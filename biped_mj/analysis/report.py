@@ -270,6 +270,86 @@ def _consistent_section(
     return "\n".join(lines), found
 
 
+def _collocated_section(analyses: Analyses | None = None) -> tuple[str, dict[str, dict]]:
+    """The paper's energy comparison on each robot's energy-optimal gait at 2 m/s and the
+    paper's timing: the shipped collocated gaits (``gait_path("collocated", r)``), analysed
+    here (``analyze``; never re-solved)."""
+    found: dict[str, dict[str, Any]] = {}
+    for r in ("I", "II"):
+        if analyses and (r, "collocated") in analyses:
+            found[r] = analyses[(r, "collocated")]
+        elif gait_path("collocated", r).exists():
+            found[r] = analyze(r, "collocated")[1]
+    lines = ["## The energy comparison on energy-optimal gaits", ""]
+    if len(found) < 2:
+        lines.append("The collocated gait files are not both present (`biped-mj gait optimize "
+                     "--robot R --method collocation --out biped_mj/gait/builtin/"
+                     "collocated_r.json --overwrite-builtin` writes them).")
+        return "\n".join(lines), found
+    spec = load_gait("collocated", "I")
+    cost = spec.extra.get("cost", {})
+    col = spec.extra.get("collocation", {})
+    i, ii = found["I"], found["II"]
+    ratio = i["energy_abs_J_per_stride"] / ii["energy_abs_J_per_stride"]
+    lines += [
+        "The paper compares the robots on one prescribed gait. Each robot's own energy-optimal "
+        "stride at the paper's speed and timing (2 m/s, stance "
+        f"{PARAMS.run.stance} s, flight {PARAMS.run.flight} s) is the fairer comparison: the "
+        "shipped collocated gaits (`biped-mj gait optimize --robot R --method collocation`: "
+        "direct collocation on the analytic model, zero toe moment, ballistic flight, "
+        f"touchdown at {col.get('touchdown_speed', 0.4):g} m/s downward with a rigid impact, "
+        "periodic, the same bounds for both robots), analysed here by the same inverse "
+        "dynamics as the paper gait (`biped-mj analyze --robot R --gait collocated`).",
+        "",
+        "Cost minimised, per stride (speed and timing fixed): E_abs + effort_weight * "
+        "effort + rate_weight * rate, with E_abs = int "
+        "sum_j |tau_j omega_j| dt per stride (no regeneration), effort = int sum_j "
+        "(tau_j / s_j)^2 dt (s_j 150 N m, 1500 N for Robot II's slides) weighted "
+        f"{col.get('effort_weight', 2.0):g} J, and torque-rate, jerk and force-rate "
+        f"regularisers weighted {col.get('rate_weight', 1.0):g} J per unit "
+        "(`biped_mj.gait.collocation.Settings`).",
+        "",
+        _table(
+            ("Quantity", "Robot I", "Robot II", "I / II", "Paper (I / II)"),
+            [
+                ("E_abs (J/stride)", _f(i["energy_abs_J_per_stride"], 1),
+                 _f(ii["energy_abs_J_per_stride"], 1), f"{ratio:.2f}",
+                 f"{PAPER['energy_kJ']['I'] * 1e3:.0f} / {PAPER['energy_kJ']['II'] * 1e3:.0f} J"
+                 f" = {PAPER['energy_ratio']:.2f}"),
+                ("E_pos (J/stride)", _f(i["energy_pos_J_per_stride"], 1),
+                 _f(ii["energy_pos_J_per_stride"], 1),
+                 f"{i['energy_pos_J_per_stride'] / ii['energy_pos_J_per_stride']:.2f}", ""),
+                ("E_abs by the optimiser (J/stride, collocation points)",
+                 _f(cost.get("E_abs_J"), 1),
+                 _f(load_gait("collocated", "II").extra.get("cost", {}).get("E_abs_J"), 1),
+                 "", ""),
+                ("peak F_n (body weights)", _f(i["ngrf_peak_body_weights"], 2),
+                 _f(ii["ngrf_peak_body_weights"], 2),
+                 f"{i['ngrf_peak_N'] / ii['ngrf_peak_N']:.2f}", "nearly 4 (N)"),
+                ("max abs toe moment (N m; 0 by design)", _f(i["toe_moment_max_Nm"], 1),
+                 _f(ii["toe_moment_max_Nm"], 1), "", ""),
+            ] + [
+                (f"E_abs {j} (J/stride)", _f(i["energy_abs_J_per_stride_by_joint"][j], 1),
+                 _f(ii["energy_abs_J_per_stride_by_joint"][j], 1), "", "")
+                for j in i["joint_names"]
+            ],
+        ),
+        "",
+        f"On their energy-optimal gaits Robot I needs {ratio:.2f} times Robot II's E_abs per "
+        f"stride (the paper: {PAPER['energy_ratio']:.2f} on its prescribed gait). "
+        + (f"The order of the paper's claim holds (Robot II cheaper), but by {ratio - 1:.0%}, "
+           "not by a factor of two: the paper's factor belongs to its one prescribed gait, "
+           "which suits the prismatic knee; each robot's optimum uses its own legs (Robot I "
+           "spends its work at the support ankle and knee, Robot II at the slide)."
+           if 1.0 < ratio < PAPER["energy_ratio"] else
+           "The order of the paper's claim is kept." if ratio > 1.0 else
+           "The paper's order is reversed on the optimal gaits.")
+        + " Toe moments are from the splined gait file (the optimiser's motion between "
+        "collocation points, resplined; 0 at the collocation points).",
+    ]
+    return "\n".join(lines), found
+
+
 def _closed_loop_section(closed_loop: dict[str, Any] | None) -> str:
     lines = ["## Closed loop in MuJoCo", ""]
     if not closed_loop:
@@ -370,6 +450,8 @@ def report_text(
         ),
         "",
         consistent,
+        "",
+        _collocated_section(given)[0],
         "",
         _closed_loop_section(closed_loop),
         "",

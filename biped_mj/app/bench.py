@@ -351,12 +351,65 @@ def bench_sweep(quick: bool) -> list[BenchRow]:
     )]
 
 
+SHOOTING_CAP_S = 60.0  # a shooting optimisation longer than this is timed on capped iterations
+SHOOTING_CAP_ITER = {"I": 80, "II": 100}  # the cap (Robot I: its full 80 SLSQP iterations)
+
+
+def collocation_timing(robot: str) -> dict[str, float | int | str | bool]:
+    """Wall times (s) of both gait optimisers of ``robot`` from the paper gait at 2 m/s with the
+    paper's timing: direct collocation (``collocation.optimize_collocation``, build and solve)
+    and the shooting optimiser (``biped-mj gait optimize``'s method; Robot II's least squares
+    took 67 s for its 200 evaluations on this 2-core machine, so it is capped at
+    ``SHOOTING_CAP_ITER``)."""
+    from biped_mj.gait import optimize as opt
+    from biped_mj.gait.collocation import optimize_collocation
+
+    col = optimize_collocation(robot, "paper")
+    x0 = opt.starting_knots(robot, "paper")
+    n = SHOOTING_CAP_ITER[robot]
+    full = 80 if opt.ROBOT_METHOD[robot] == "slsqp" else 200
+    if opt.ROBOT_METHOD[robot] == "slsqp":
+        sh = opt.optimize_gait_slsqp(robot, x0, max_iter=n, bounds=opt.ROBOT_BOUNDS[robot],
+                                     progress=False)
+    else:
+        sh = opt.optimize_gait(robot, x0, max_iter=n, bounds=opt.ROBOT_BOUNDS[robot],
+                               progress=False)
+    return {"collocation_s": col.seconds, "collocation_iter": col.iterations,
+            "collocation_ok": col.success, "e_abs": col.e_abs, "shooting_s": sh.seconds,
+            "shooting_iter": sh.iterations, "shooting_method": opt.ROBOT_METHOD[robot],
+            "shooting_capped": n < full, "shooting_full": full}
+
+
+def bench_collocation(quick: bool) -> list[BenchRow]:
+    """Gait optimisation: collocation against shooting, both robots (full bench only)."""
+    if quick:
+        return []
+    rows = []
+    for robot in ROBOTS:
+        tm = collocation_timing(robot)
+        cap = (f"capped at {tm['shooting_iter']} of its {tm['shooting_full']} evaluations "
+               f"(> {SHOOTING_CAP_S:g} s uncapped)" if tm["shooting_capped"] else
+               f"{tm['shooting_iter']} iterations, uncapped")
+        rows.append(BenchRow(
+            name=f"gait optimisation, collocation vs shooting, robot {robot}",
+            ours=3600.0 / tm["collocation_s"], mujoco=3600.0 / tm["shooting_s"],
+            unit="solves/h",
+            note=(f"the MuJoCo column is the shooting optimiser here; from paper, 2 m/s, paper "
+                  f"timing: collocation {tm['collocation_s']:.1f} s ({tm['collocation_iter']} "
+                  f"IPOPT iterations, {'converged' if tm['collocation_ok'] else 'NOT converged'}"
+                  f", E_abs {tm['e_abs']:.0f} J/stride), shooting ({tm['shooting_method']}) "
+                  f"{tm['shooting_s']:.1f} s, {cap}"),
+        ))
+    return rows
+
+
 # Every benchmark: (quick) -> rows. Add new ones (e.g. closed-loop stepping against a bare
 # mj_step loop) as functions above and list them here; run_benchmarks prints them all.
 BENCHMARKS: list[Callable[[bool], list[BenchRow]]] = [
     bench_inverse_dynamics,
     bench_closed_loop,
     bench_sweep,
+    bench_collocation,
 ]
 
 

@@ -99,7 +99,16 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
 
 def _cmd_gait(args: argparse.Namespace) -> None:
-    from biped_mj.app.commands import optimize_cmd
+    from biped_mj.app.commands import family_cmd, optimize_cmd
+
+    if args.action == "family":
+        if args.speeds is None:
+            raise UsageError("gait family needs --speeds, e.g. --speeds 1.5:4.5:0.25")
+        family_cmd(robot=args.robot, speeds=args.speeds, out=args.out, start=args.start,
+                   touchdown_speed=args.touchdown_speed)
+        return
+    if args.speeds is not None:
+        raise UsageError("--speeds is for `gait family`")
 
     optimize_cmd(robot=args.robot, start=args.start, out=args.out, quick=args.quick,
                  overwrite_builtin=args.overwrite_builtin, method=args.method,
@@ -175,14 +184,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="REPRODUCTION.md", type=_path,
                     help="the report file, the only file written")
 
-    sp = add("gait", _cmd_gait, "gait tools: `gait optimize` regenerates a consistent gait")
-    sp.add_argument("action", choices=("optimize",), help="optimize: the only action")
+    sp = add("gait", _cmd_gait, "gait tools: `gait optimize` regenerates a consistent gait, "
+             "`gait family` solves collocated gaits over a range of speeds")
+    sp.add_argument("action", choices=("optimize", "family"),
+                    help="optimize: one gait file; family: collocated gaits by continuation in "
+                    "speed (free timing) into the directory --out")
     robot_arg(sp)
     sp.add_argument("--from", dest="start", default="paper",
                     help="starting gait: paper or a gait JSON file")
     sp.add_argument("--out", required=True, type=_path,
-                    help="the .json gait file to write (never the built-in one unless "
-                    "--overwrite-builtin)")
+                    help="optimize: the .json gait file to write (never the built-in one unless "
+                    "--overwrite-builtin); family: " + out_dir_help)
+    sp.add_argument("--speeds", default=None,
+                    help="family: speeds, m/s, START:STOP:STEP or v1,v2,... (e.g. 1.5:4.5:0.25)")
     sp.add_argument("--method", choices=("shooting", "collocation"), default="shooting",
                     help="shooting: the shape-knot optimiser (the shipped consistent gaits); "
                     "collocation: direct collocation with a designed impact (IPOPT)")

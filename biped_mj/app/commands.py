@@ -243,6 +243,72 @@ def _collocation_cmd(
     return path
 
 
+FAMILY_STEP_S = 3e-3  # breakpoint spacing of the family's gait files away from touchdown
+FAMILY_DECIMALS = 9  # their channels rounded to 1e-9 (m, rad, s; 1e-7 put spline noise of
+# 1e-7 m / (70 us)^2 into the accelerations at the graded touchdown breakpoints: +10 % E_abs)
+
+
+def family_file(speed: float) -> str:
+    """The family's gait file of ``speed`` (m/s), e.g. ``gait_2.00.json``."""
+    return f"gait_{speed:.2f}.json"
+
+
+def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str = "paper",
+               touchdown_speed: float | None = None) -> list[dict]:
+    """``biped-mj gait family``: the collocated gaits of ``robot`` over ``speeds``
+    (``gait.family.parse_speeds``) by continuation, free timing, into the directory ``out``
+    (replacing an earlier ``gait family`` output there): one gait file per converged speed
+    (``family_file``), family.json (the records of ``gait.family.FamilyRecord`` and the
+    settings) and family.png. Every argument is checked before the solves."""
+    check_robot(robot)
+    from biped_mj.gait.family import parse_speeds
+
+    grid = parse_speeds(speeds)
+    if touchdown_speed is not None and not (np.isfinite(touchdown_speed) and touchdown_speed > 0):
+        raise ValueError(f"--touchdown-speed {touchdown_speed!r} must be a number > 0")
+    check_output_dir(out, "gait family")
+    from dataclasses import asdict, replace
+
+    from biped_mj.analysis.family_figures import family_figure
+    from biped_mj.gait import collocation as col
+    from biped_mj.gait.family import solve_family
+    from biped_mj.gait.spec import save_gait
+
+    settings = replace(col.Settings(), free_timing=True)
+    if touchdown_speed is not None:
+        settings = replace(settings, touchdown_speed=touchdown_speed)
+
+    def progress(rec) -> None:  # noqa: ANN001
+        state = "ok" if rec.success else f"FAILED ({rec.status}; worst: {rec.worst_constraint})"
+        print(f"robot {robot} {rec.speed_mps:.2f} m/s: {state}, E_abs "
+              f"{rec.e_abs_J_per_stride:.1f} J/stride, CoT {rec.cost_of_transport:.3f}, stance "
+              f"{rec.stance_s:.3f} s, flight {rec.flight_s:.3f} s, {rec.solve_s:.1f} s", flush=True)
+
+    records, strides = solve_family(robot, grid, start, settings, progress=progress)
+    rows = [r.to_json() for r in records]
+    for row in rows:
+        row["file"] = family_file(row["speed_mps"]) if row["success"] else None
+    with atomic_dir(out, "gait family") as tmp:
+        for v, stride in strides.items():
+            spec = col.to_gait_spec(stride, name=f"collocated {v:.2f} m/s",
+                                    step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS)
+            spec.extra["method"] = (
+                f"collocation, speed family from {start!r} (`biped-mj gait family --robot "
+                f"{robot} --speeds {speeds}`)")
+            save_gait(spec, tmp / family_file(v))
+        settings_json = {k: v for k, v in asdict(settings).items() if k not in ("speed",)}
+        write_json(tmp / "family.json", {
+            "robot": robot, "start": start, "speeds": speeds,
+            "cost": "E_abs + regularisers, per metre (free timing); speed fixed per gait",
+            "cost_of_transport": "E_abs / (M g d), d = speed x (stance + flight), one stride",
+            "settings": settings_json, "records": rows})
+        family_figure({robot: rows}, tmp / "family.png",
+                      bounds={"stance": settings.stance_range, "flight": settings.flight_range})
+    n_ok = sum(r["success"] for r in rows)
+    print(f"robot {robot}: {n_ok} of {len(rows)} speeds converged -> {out}")
+    return rows
+
+
 def load_scenario(path: str | os.PathLike[str], strides: int | None = None) -> Scenario:
     """Read a scenario file (``Scenario.from_json``); a one-line ValueError naming the file for
     a missing, unreadable or invalid one, or one with a push in a stride a run of ``strides``

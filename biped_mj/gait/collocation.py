@@ -63,7 +63,7 @@ Simpson's rule on the collocation points.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -98,8 +98,10 @@ class Settings:
     touchdown_speed: float = 0.4  # m/s, downward velocity of the landing toe
     lift_height: float = 0.01  # m, lifted toe at least this high ...
     lift_time: float = 0.03  # s, ... this long after lift-off
-    stance_range: tuple[float, float] = (0.12, 0.45)  # s, with free timing
-    flight_range: tuple[float, float] = (0.06, 0.35)  # s
+    # s, with free timing: human running, about 0.15-0.35 s of contact and 0.05-0.25 s aloft
+    # from jogging to fast running (``HUMAN_TIMING``)
+    stance_range: tuple[float, float] = (0.15, 0.35)
+    flight_range: tuple[float, float] = (0.05, 0.25)
     speed_range: tuple[float, float] = (1.0, 6.0)  # m/s, with a free speed
     effort_weight: float = 2.0  # J per (unit effort^2 s), regulariser
     rate_weight: float = 1.0  # J per unit of the rate regulariser below
@@ -146,6 +148,9 @@ class Stride:
     success: bool
     constraint_violation: float
     x_opt: Array = field(repr=False, default_factory=lambda: np.zeros(0))
+    worst_constraint: str = ""  # the tag of the most violated constraint row
+    lam_x: Array = field(repr=False, default_factory=lambda: np.zeros(0))  # IPOPT's multipliers
+    lam_g: Array = field(repr=False, default_factory=lambda: np.zeros(0))
 
     @property
     def stride(self) -> float:
@@ -444,8 +449,15 @@ class CollocationProblem:
                 ramp = st.lift_height * ca.fmin(1.0, (tau_lift / st.lift_time) ** 3)
                 b.ineq(q[1] - ramp, scale=0.01, tag="lift ramp")
             if i < n_pt - 1:
-                b.ineq(pts[1, ji["toe_w"]], bd.clearance if mid_swing[i] else 0.0, scale=0.01,
-                       tag="toe_w")
+                # the swing toe: clearance in mid-swing; in stance it continues the lift ramp
+                # of the flight before (it lifted off T_f + t ago), so it never skims the floor
+                # early in the next stance (with a short flight it did: within 1 mm at 19 %)
+                low = bd.clearance if mid_swing[i] else 0.0
+                if stance and not mid_swing[i] and t_frac[i] < 0.5:
+                    since = tf + self.t_nom[i] / st.stance * ts
+                    low = ca.fmax(low, st.lift_height
+                                  * ca.fmin(1.0, (since / st.lift_time) ** 3))
+                b.ineq(pts[1, ji["toe_w"]] - low, scale=0.01, tag="toe_w")
             b.ineq(pts[1, ji["ankle_w"]], bd.ankle_height, scale=0.01, tag="ankle_w")
             b.ineq(pts[1, ji["hip"]] - pts[1, ji["ankle_w"]], bd.ankle_below_hip, scale=0.01,
                    tag="hip-ankle_w")
@@ -469,8 +481,8 @@ class CollocationProblem:
         b.eq((pts_v[0] - swap @ vp)[2:], 1e-2, tag="periodic v")
         # cost
         cost = e_abs + st.effort_weight * effort + st.rate_weight * rate
-        if st.free_speed:
-            cost = cost / length
+        if st.free_speed or st.free_timing:
+            cost = cost / length  # per metre: per stride, shorter strides always win
         # homotopy parameters: p = [w_energy, w_track, q_ref (n_pt x 9, row-major)]
         self.p = ca.SX.sym("p", 2 + n_pt * N_RED)
         q_ref = ca.reshape(self.p[2:], N_RED, n_pt)
@@ -529,8 +541,15 @@ class CollocationProblem:
             x[sp] = (np.maximum(power[i], 0.0) + 1.0) / 300.0
             x[sn] = (np.maximum(-power[i], 0.0) + 1.0) / 300.0
 
-    def solve(self, guess: Guess, print_level: int = 0) -> Stride:
-        """Solve from ``guess`` with IPOPT (exact Hessian, MUMPS); deterministic."""
+    def solve(self, guess: Guess, print_level: int = 0, warm: Stride | None = None) -> Stride:
+        """Solve from ``guess`` with IPOPT (exact Hessian, MUMPS); deterministic.
+
+        Without ``warm``: two stages (below). With ``warm``, a solved stride of the same
+        robot and node counts (``guess_from_stride(warm)`` is then the usual guess): one
+        stage, IPOPT started from its primal and dual point (``warm_start_init_point``; the
+        multipliers of a timing this problem frees are started at zero), which is how the
+        free-timing solve starts from the fixed-timing one and a speed family from its
+        neighbour."""
         t0 = time.perf_counter()
         st = self.settings
         nlp = {"x": self.x, "f": self.cost_expr / 100.0, "g": self.g, "p": self.p}
@@ -540,23 +559,36 @@ class CollocationProblem:
             "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
             "ipopt.sb": "yes",
         }
+        if warm is not None:
+            opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
+                         "ipopt.warm_start_bound_push": 1e-6,
+                         "ipopt.warm_start_mult_bound_push": 1e-6})
         stop = _StopAfter()
         opts["iteration_callback"] = stop
         solver = ca.nlpsol("collocation", "ipopt", nlp, opts)
         x0 = self.initial_point(guess)
         bounds = dict(lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        # stage 1, a few iterations towards the consistent gait nearest the guess (tracking
-        # cost, energy weighted 1 %); stage 2, the energy problem from there (warm start)
-        stop.limit, stop.count = st.track_iter, 0
-        sol = solver(x0=x0, p=np.r_[0.01, 100.0, guess.q.ravel()], **bounds)
-        self.stage1 = dict(solver.stats())
-        stop.limit = None
-        sol = solver(x0=sol["x"], p=np.r_[1.0, 0.0, guess.q.ravel()], lam_x0=sol["lam_x"],
-                     lam_g0=sol["lam_g"], **bounds)
+        if warm is not None:
+            lam_x, lam_g = self._warm_multipliers(warm)
+            stop.limit = None
+            sol = solver(x0=x0, p=np.r_[1.0, 0.0, guess.q.ravel()], lam_x0=lam_x,
+                         lam_g0=lam_g, **bounds)
+            self.stage1 = {}
+        else:
+            # stage 1, a few iterations towards the consistent gait nearest the guess
+            # (tracking cost, energy weighted 1 %); stage 2, the energy problem from there
+            stop.limit, stop.count = st.track_iter, 0
+            sol = solver(x0=x0, p=np.r_[0.01, 100.0, guess.q.ravel()], **bounds)
+            self.stage1 = dict(solver.stats())
+            stop.limit = None
+            sol = solver(x0=sol["x"], p=np.r_[1.0, 0.0, guess.q.ravel()],
+                         lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], **bounds)
         stats = solver.stats()
         x = np.asarray(sol["x"]).ravel()
         g = np.asarray(sol["g"]).ravel()
-        viol = float(np.max(np.r_[self.lbg - g, g - self.ubg, 0.0]))
+        rows = np.maximum(self.lbg - g, g - self.ubg)
+        viol = float(max(rows.max(), 0.0))
+        worst = self.tags[int(np.argmax(rows))] if viol > 0.0 else ""
         out = self.f_report(x)
         q, v, a, tau, f = (np.asarray(o) for o in out[:5])
         ts, tf, speed = (float(o) for o in out[5:8])
@@ -569,8 +601,20 @@ class CollocationProblem:
             v_plus=vp, impulse=lam, e_abs=float(out[10]), effort=float(out[11]),
             seconds=time.perf_counter() - t0, iterations=int(stats["iter_count"]),
             status=str(stats["return_status"]), success=bool(stats["success"]),
-            constraint_violation=viol, x_opt=x,
+            constraint_violation=viol, worst_constraint=worst, x_opt=x,
+            lam_x=np.asarray(sol["lam_x"]).ravel(), lam_g=np.asarray(sol["lam_g"]).ravel(),
         )
+
+    def _warm_multipliers(self, warm: Stride) -> tuple[Array, Array]:
+        """IPOPT multipliers (lam_x, lam_g) for this problem from a solved ``warm`` stride:
+        the same rows, with zeros for the timing variables this problem adds (they come first
+        in the decision vector) or without those it fixes."""
+        n_t = 2 if self.settings.free_timing else 0
+        n_w = len(warm.lam_x) - len(self.lbx) + n_t  # timing variables of ``warm``'s problem
+        if len(warm.lam_g) != len(self.lbg) or n_w not in (0, 2):
+            raise ValueError("warm start from a stride of another problem size")
+        lam_x = np.r_[np.zeros(n_t), warm.lam_x[n_w:]]
+        return lam_x, warm.lam_g.copy()
 
 
 # ------------------------------------------------------------------------- initial guesses
@@ -618,6 +662,20 @@ def guess_from_trajectory(problem: CollocationProblem, traj) -> Guess:
                  force=force, v_plus=vp, impulse=lam)
 
 
+def guess_from_stride(stride: Stride, speed: float | None = None) -> Guess:
+    """Initial values from a solved stride of the same node counts (a warm start), at its
+    own timing; at another ``speed`` the forward positions of the flight's base are scaled
+    by the ratio of the stride lengths (the touchdown point moves with the speed)."""
+    q = stride.q.copy()
+    v_new = stride.speed if speed is None else float(speed)
+    if v_new != stride.speed:
+        q[:, 0] *= v_new / stride.speed
+    return Guess(stance=stride.stance, flight=stride.flight, speed=v_new, q=q,
+                 v=stride.v.copy(), a=stride.a.copy(), tau=stride.tau.copy(),
+                 force=stride.force.copy(), v_plus=stride.v_plus.copy(),
+                 impulse=stride.impulse.copy())
+
+
 # ------------------------------------------------------------------------------ gait file
 def breakpoint_times(stride: Stride, step: float = 1e-3, grade: int = 8,
                      ratio: float = 1.6) -> Array:
@@ -638,17 +696,25 @@ def breakpoint_times(stride: Stride, step: float = 1e-3, grade: int = 8,
     return t[(t >= 0.0) & (t < big_t)]
 
 
-def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
+def to_gait_spec(stride: Stride, name: str = "collocated", step: float = 1e-3,
+                 decimals: int | None = None) -> GaitSpec:
     """The stride as a gait file (``spec.GaitSpec``): hip, ankles, feet and torso at the
-    breakpoints of ``breakpoint_times`` of both strides of the cycle (the second is the first
-    with the legs swapped, one stride length ahead), so the common spline + inverse-kinematics
-    pipeline reproduces the motion; cost, bounds and settings in the extra fields."""
+    breakpoints of ``breakpoint_times(stride, step)`` of both strides of the cycle (the second
+    is the first with the legs swapped, one stride length ahead), so the common spline +
+    inverse-kinematics pipeline reproduces the motion; cost, bounds and settings in the extra
+    fields. ``decimals``: the channels rounded (times included) to that many decimals (the
+    speed family's files: ``step`` 3 ms and 9 decimals keep a file near 70 kB)."""
     cm = CasadiBiped(stride.robot)
     model = cm.model
-    t = breakpoint_times(stride)
+    t = breakpoint_times(stride, step=step)
+    if decimals is not None:
+        t = np.unique(np.round(t, decimals))
     q, _, _ = stride.sample(t)
     qf = q @ cm.Z.T
     channels = cycle_channels(model.points(qf), qf, t, stride.length, stride.stride)
+    if decimals is not None:
+        channels = {c: {k: np.round(v, decimals) for k, v in ch.items()}
+                    for c, ch in channels.items()}
     st = stride.settings
     bw = model.total_mass * PARAMS.g
     stance = stride.phase == 0
@@ -661,7 +727,8 @@ def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
             "Hermite-Simpson on the analytic model (CasADi, IPOPT with exact Hessians), zero "
             "toe moment in stance, ballistic flight, lift-off at zero normal force, a rigid "
             f"impact at touchdown with the toe landing at {st.touchdown_speed:g} m/s, periodic "
-            "with the legs swapped; breakpoints every <= 1 ms, graded towards touchdown."
+            f"with the legs swapped; breakpoints every <= {step * 1e3:g} ms, graded towards "
+            "touchdown."
         ),
         sources=[
             "biped_mj.gait.collocation (direct collocation, biped_mj.gait.casadi_model)",
@@ -671,7 +738,7 @@ def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
             "method": "collocation",
             "cost": {
                 "objective": "E_abs + effort_weight * effort + rate_weight * rate "
-                             "(per metre with a free speed)",
+                             "(per metre with free timing or speed, per stride otherwise)",
                 "E_abs_J": stride.e_abs,
                 "effort": stride.effort,
                 "peak_Fn_bw": float(stride.force[stance, 1].max() / bw),
@@ -679,6 +746,8 @@ def to_gait_spec(stride: Stride, name: str = "collocated") -> GaitSpec:
                 "iterations": stride.iterations,
                 "status": stride.status,
                 "constraint_violation": stride.constraint_violation,
+                "stance_s": stride.stance,
+                "flight_s": stride.flight,
             },
             "bounds": asdict(st.bounds),
             "collocation": {k: v for k, v in asdict(st).items() if k != "bounds"},
@@ -698,8 +767,34 @@ def optimize_collocation(robot: str, start: str = "paper",
     from biped_mj.gait.trajectory import load_trajectory
 
     t0 = time.perf_counter()
-    pb = CollocationProblem(robot, settings)
+    settings = settings or Settings()
+    fixed = replace(settings, free_timing=False, free_speed=False)
+    pb = CollocationProblem(robot, fixed)
     guess = guess_from_trajectory(pb, load_trajectory(start, robot))
     res = pb.solve(guess)
+    if res.success and (settings.free_timing or settings.free_speed):
+        # free timing (or speed) from the fixed-timing solution: started from the gait,
+        # IPOPT wanders (Robot II at 2 m/s: 500 iterations without converging); from the
+        # fixed-timing stride it takes about 100 (both stages: tracking it, then the cost;
+        # started from its multipliers instead, Robot I stops in a worse local minimum,
+        # 126 against 114 J/m)
+        res = solve_warm(robot, res, settings)
     res.seconds = time.perf_counter() - t0  # build and solve
+    return res
+
+
+def solve_warm(robot: str, warm: Stride, settings: Settings, duals: bool = False) -> Stride:
+    """Solve ``settings`` (speed, timing) from the solved stride ``warm`` (same node counts;
+    its motion, speed-scaled by ``guess_from_stride``, is the guess). ``duals``: one IPOPT
+    stage from ``warm``'s primal-dual point; otherwise (default) the two stages of
+    ``CollocationProblem.solve`` with ``warm``'s motion as the tracked reference."""
+    t0 = time.perf_counter()
+    if settings.free_timing:  # the nominal grid and the initial timing: ``warm``'s
+        settings = replace(settings, stance=warm.stance, flight=warm.flight)
+    pb = CollocationProblem(robot, settings)
+    guess = guess_from_stride(warm, settings.speed)
+    if not settings.free_timing:
+        guess = replace(guess, stance=settings.stance, flight=settings.flight)
+    res = pb.solve(guess, warm=warm if duals else None)
+    res.seconds = time.perf_counter() - t0
     return res

@@ -1,0 +1,91 @@
+"""The speed family's figure: energy, cost of transport, peak normal force and timing of the
+collocated gaits against speed (``biped_mj.gait.family``), with human running values beside
+them where a source gives a number (``HUMAN_FAMILY``; failed speeds marked on the axis).
+
+Only numbers that the cited papers state are drawn:
+
+- peak vertical ground force: about 2.5 BW at 3 m/s rising to 2.8 BW at 5 m/s (Munro, Miller
+  & Fuglevand, J. Biomech. 20 (1987) 147-155); 2.8 BW at 4.5 m/s (Cavanagh & Lafortune,
+  J. Biomech. 13 (1980) 397-406); the values of the report's human table
+  (``biped_mj.analysis.report.HUMAN``);
+- the metabolic cost of running, about 1 kcal per kg and km whatever the speed (Margaria et
+  al., J. Appl. Physiol. 18 (1963) 367-370), a cost of transport of 4.2 / 9.81 = 0.43.
+  Metabolic, not the joints' mechanical work: drawn for scale only (muscle efficiency and the
+  tendons' elastic return lie between the two).
+
+Stance and flight times are drawn against the optimiser's human-like bounds
+(``collocation.Settings.stance_range``, ``flight_range``), not against a measured curve.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from biped_mj.io import atomic_write  # noqa: E402
+
+HUMAN_FAMILY = {
+    "peak_fn_bw": [  # (speed m/s, BW, label)
+        (3.0, 2.5, "Munro et al. 1987"), (5.0, 2.8, "Munro et al. 1987"),
+        (4.5, 2.8, "Cavanagh & Lafortune 1980"),
+    ],
+    "metabolic_cot": (0.43, "metabolic, Margaria et al. 1963"),
+}
+
+
+def family_figure(families: dict[str, Sequence[dict[str, Any]]], path: Path,
+                  bounds: dict[str, tuple[float, float]] | None = None) -> Path:
+    """Write the figure of ``families`` (robot -> family.json records) to ``path`` (png).
+    ``bounds``: {"stance": (lo, hi), "flight": (lo, hi)} s, shaded on the timing panel."""
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), sharex=True)
+    ax_e, ax_cot, ax_fn, ax_t = axes.ravel()
+    colours = {"I": "C0", "II": "C3"}
+    for robot, recs in families.items():
+        c = colours.get(robot, "k")
+        ok = [r for r in recs if r["success"]]
+        bad = [r["speed_mps"] for r in recs if not r["success"]]
+        v = np.array([r["speed_mps"] for r in ok])
+        lab = f"Robot {robot}"
+        ax_e.plot(v, [r["e_abs_J_per_stride"] for r in ok], "o-", color=c, ms=4, label=lab)
+        ax_cot.plot(v, [r["cost_of_transport"] for r in ok], "o-", color=c, ms=4, label=lab)
+        ax_fn.plot(v, [r["peak_fn_bw"] for r in ok], "o-", color=c, ms=4, label=lab)
+        ax_t.plot(v, [r["stance_s"] for r in ok], "o-", color=c, ms=4, label=f"{lab} stance")
+        ax_t.plot(v, [r["flight_s"] for r in ok], "s--", color=c, ms=4, label=f"{lab} flight")
+        for ax in (ax_e, ax_cot, ax_fn, ax_t):
+            for b in bad:
+                ax.plot([b], [0.0], "x", color=c, ms=8, clip_on=False)
+    h = HUMAN_FAMILY["peak_fn_bw"]
+    ax_fn.plot([x[0] for x in h[:2]], [x[1] for x in h[:2]], "k^", label=h[0][2])
+    ax_fn.plot([h[2][0]], [h[2][1]], "kv", label=h[2][2])
+    cot, lab = HUMAN_FAMILY["metabolic_cot"]
+    ax_cot.axhline(cot, color="k", ls=":", lw=1.2, label=f"human {lab}")
+    if bounds:
+        for name, colour in (("stance", "0.85"), ("flight", "0.93")):
+            lo, hi = bounds[name]
+            ax_t.axhspan(lo, hi, color=colour, zorder=0, label=f"{name} bounds")
+    ax_e.set_ylabel("E_abs per stride (J)")
+    ax_cot.set_ylabel("cost of transport E_abs / (M g d)")
+    ax_fn.set_ylabel("peak F_n (body weights)")
+    ax_t.set_ylabel("duration (s)")
+    ax_e.set_ylim(bottom=0.0)
+    ax_cot.set_ylim(bottom=0.0)
+    ax_fn.set_ylim(bottom=0.0)
+    ax_t.set_ylim(bottom=0.0)
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("speed (m/s)")
+    fig.suptitle("Collocated running gaits by continuation in speed (free timing, cost per "
+                 "metre); x on the axis: no convergence", fontsize=10)
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    plt.close(fig)
+    return path
