@@ -732,10 +732,11 @@ def test_report_runs_each_analysis_once_in_memory(
         m.setattr(tempfile, "mkstemp", lambda *a, **k: pytest.fail("a temporary file"))
         text = report.report_text()
     assert sorted(calls) == sorted(
-        (r, g) for r in ("I", "II") for g in ("paper", "sparse", "consistent"))
+        (r, g) for r in ("I", "II") for g in ("paper", "sparse", "consistent", "collocated"))
     # what the caller already has is not computed again (the main job's analyses)
     given = {(r, g): real(r, g)[1] for r in ("I", "II") for g in ("paper", "consistent")}
     calls.clear()
     path = report.write_report(tmp_path / "R.md", analyses=given)
-    assert sorted(calls) == [("I", "sparse"), ("II", "sparse")]
+    assert sorted(calls) == [("I", "collocated"), ("I", "sparse"), ("II", "collocated"),
+                             ("II", "sparse")]
     assert path.read_text() == text

@@ -67,9 +67,10 @@ def family_figure(families: dict[str, Sequence[dict[str, Any]]], path: Path,
     cot, lab = HUMAN_FAMILY["metabolic_cot"]
     ax_cot.axhline(cot, color="k", ls=":", lw=1.2, label=f"human {lab}")
     if bounds:
-        for name, colour in (("stance", "0.85"), ("flight", "0.93")):
+        for name, style in (("stance", "-"), ("flight", "--")):
             lo, hi = bounds[name]
-            ax_t.axhspan(lo, hi, color=colour, zorder=0, label=f"{name} bounds")
+            ax_t.axhline(lo, color="0.5", ls=style, lw=0.9, zorder=0, label=f"{name} bounds")
+            ax_t.axhline(hi, color="0.5", ls=style, lw=0.9, zorder=0)
     ax_e.set_ylabel("E_abs per stride (J)")
     ax_cot.set_ylabel("cost of transport E_abs / (M g d)")
     ax_fn.set_ylabel("peak F_n (body weights)")
