@@ -401,6 +401,7 @@ def test_all_writes_figures_data_and_report_into_out(
     monkeypatch.setattr(mainjob, "PUSH_STRIDE", 0)
     monkeypatch.setattr(mainjob, "BASELINE_SEEDS", (0,))  # one seed, 2 strides: 43 short runs
     monkeypatch.setattr(mainjob, "BASELINE_STRIDES", 2)
+    monkeypatch.setattr(mainjob, "FAMILY_SPEEDS", None)  # tests/test_collocation.py has one
     monkeypatch.setattr(render, "render_rollout",
                         lambda ro, path, **kw: Path(path).write_bytes(b"mp4"))
     cwd = tmp_path / "cwd"

@@ -267,12 +267,10 @@ def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str 
     if touchdown_speed is not None and not (np.isfinite(touchdown_speed) and touchdown_speed > 0):
         raise ValueError(f"--touchdown-speed {touchdown_speed!r} must be a number > 0")
     check_output_dir(out, "gait family")
-    from dataclasses import asdict, replace
+    from dataclasses import replace
 
-    from biped_mj.analysis.family_figures import family_figure
     from biped_mj.gait import collocation as col
     from biped_mj.gait.family import solve_family
-    from biped_mj.gait.spec import save_gait
 
     settings = replace(col.Settings(), free_timing=True)
     if touchdown_speed is not None:
@@ -285,27 +283,45 @@ def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str 
               f"{rec.stance_s:.3f} s, flight {rec.flight_s:.3f} s, {rec.solve_s:.1f} s", flush=True)
 
     records, strides = solve_family(robot, grid, start, settings, progress=progress)
-    rows = [r.to_json() for r in records]
-    for row in rows:
-        row["file"] = family_file(row["speed_mps"]) if row["success"] else None
     with atomic_dir(out, "gait family") as tmp:
-        for v, stride in strides.items():
-            spec = col.to_gait_spec(stride, name=f"collocated {v:.2f} m/s",
-                                    step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS)
-            spec.extra["method"] = (
-                f"collocation, speed family from {start!r} (`biped-mj gait family --robot "
-                f"{robot} --speeds {speeds}`)")
-            save_gait(spec, tmp / family_file(v))
-        settings_json = {k: v for k, v in asdict(settings).items() if k not in ("speed",)}
-        write_json(tmp / "family.json", {
-            "robot": robot, "start": start, "speeds": speeds,
-            "cost": "E_abs + regularisers, per metre (free timing); speed fixed per gait",
-            "cost_of_transport": "E_abs / (M g d), d = speed x (stance + flight), one stride",
-            "settings": settings_json, "records": rows})
-        family_figure({robot: rows}, tmp / "family.png",
-                      bounds={"stance": settings.stance_range, "flight": settings.flight_range})
+        rows = write_family(tmp, robot, speeds, start, settings, records, strides)
     n_ok = sum(r["success"] for r in rows)
     print(f"robot {robot}: {n_ok} of {len(rows)} speeds converged -> {out}")
+    return rows
+
+
+def write_family(
+    out_dir: Path, robot: str, speeds: str, start: str, settings: object, records: list,
+    strides: dict | None,
+) -> list[dict]:
+    """A speed family's files in ``out_dir``: family.json (the records and the settings),
+    family.png and, when ``strides`` are given, one gait file per converged speed; returns the
+    records as JSON rows."""
+    from dataclasses import asdict
+
+    from biped_mj.analysis.family_figures import family_figure
+    from biped_mj.gait import collocation as col
+    from biped_mj.gait.spec import save_gait
+
+    rows = [r.to_json() for r in records]
+    for row in rows:
+        row["file"] = (family_file(row["speed_mps"]) if row["success"] and strides is not None
+                       else None)
+    for v, stride in (strides or {}).items():
+        spec = col.to_gait_spec(stride, name=f"collocated {v:.2f} m/s",
+                                step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS)
+        spec.extra["method"] = (
+            f"collocation, speed family from {start!r} (`biped-mj gait family --robot "
+            f"{robot} --speeds {speeds}`)")
+        save_gait(spec, out_dir / family_file(v))
+    settings_json = {k: v for k, v in asdict(settings).items() if k not in ("speed",)}
+    write_json(out_dir / "family.json", {
+        "robot": robot, "start": start, "speeds": speeds,
+        "cost": "E_abs + regularisers, per metre (free timing); speed fixed per gait",
+        "cost_of_transport": "E_abs / (M g d), d = speed x (stance + flight), one stride",
+        "settings": settings_json, "records": rows})
+    family_figure({robot: rows}, out_dir / "family.png",
+                  bounds={"stance": settings.stance_range, "flight": settings.flight_range})
     return rows
 
 

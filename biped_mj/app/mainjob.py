@@ -3,8 +3,9 @@
 For each robot: the paper gait and the shipped consistent gait through the analytic inverse
 dynamics (``analyze``), a closed-loop run of the consistent gait in MuJoCo, its video and
 figures, and runs with torso pushes of ``PUSHES`` N s at stride ``PUSH_STRIDE`` (a
-push-recovery figure); then the paper figures and ``REPRODUCTION.md`` with the closed-loop
-numbers.
+push-recovery figure); then the paper figures, both robots' collocated speed families
+(``FAMILY_SPEEDS``), the robustness baseline (``analysis.robustness.baseline_sweeps``) and
+``REPRODUCTION.md`` with the closed-loop numbers and the baseline's table.
 
 Every file goes into ``out`` (default ``renders/``), which is replaced whole
 (``biped_mj.io.atomic_dir``: a new or empty directory, or an earlier ``biped-mj all`` output):
@@ -37,6 +38,8 @@ from biped_mj.params import ROBOTS
 PUSHES = (-10.0, -5.0, 5.0, 10.0)  # N s, horizontal, on the torso at a flight apex
 PUSH_STRIDE = 10  # the issue's push test: stride 10, speed back within 20 strides
 REPORT_NAME = "REPRODUCTION.md"  # the report's name inside ``out`` by default
+# m/s, the collocated speed family (``biped-mj gait family``); None: no family
+FAMILY_SPEEDS: str | None = "1.5:4.5:0.25"
 BASELINE_SEEDS: tuple[int, ...] | None = None  # the robustness suite's own seeds (0-4)
 BASELINE_STRIDES: int | None = None  # the suite's own strides per run (30)
 
@@ -117,6 +120,30 @@ def main_job(
 
 
 BASELINE_TITLE = "Robustness baseline (the tracker under the built-in scenario suite)"
+
+
+def speed_family(out_dir: Path, speeds: str) -> None:
+    """Both robots' collocated speed families over ``speeds`` (free timing, continuation
+    from the paper gait at 2 m/s): family.json and family.png in ``out_dir/family_robot_<r>/``
+    and both robots in ``out_dir/family.png`` (the gait files are ``biped-mj gait family``'s)."""
+    from dataclasses import replace
+
+    from biped_mj.analysis.family_figures import family_figure
+    from biped_mj.app.commands import write_family
+    from biped_mj.gait import collocation as col
+    from biped_mj.gait.family import parse_speeds, solve_family
+
+    settings = replace(col.Settings(), free_timing=True)
+    rows = {}
+    for robot in ROBOTS:
+        records, _ = solve_family(robot, parse_speeds(speeds), "paper", settings)
+        folder = out_dir / f"family_robot_{robot.lower()}"
+        folder.mkdir()
+        rows[robot] = write_family(folder, robot, speeds, "paper", settings, records, None)
+        ok = sum(r["success"] for r in rows[robot])
+        print(f"robot {robot}: collocated speed family, {ok} of {len(rows[robot])} speeds")
+    family_figure(rows, out_dir / "family.png",
+                  bounds={"stance": settings.stance_range, "flight": settings.flight_range})
 
 
 def robustness_baseline(out_dir: Path) -> str:
@@ -224,6 +251,8 @@ def _main_job(
         )
     push_recovery_figure(pushed, out_dir / "push_recovery.png", PUSH_STRIDE)
     paper_figures(refs, sums, out_dir)
+    if FAMILY_SPEEDS is not None:
+        speed_family(out_dir, FAMILY_SPEEDS)
     robustness = robustness_baseline(out_dir)
     path = out_dir / report_in_out if report_in_out is not None else Path(report)
     write_report(path, closed_loop=closed, analyses=analyses,
