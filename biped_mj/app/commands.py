@@ -292,11 +292,12 @@ def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str 
 
 def write_family(
     out_dir: Path, robot: str, speeds: str, start: str, settings: object, records: list,
-    strides: dict | None,
+    strides: dict | None, timings: bool = True,
 ) -> list[dict]:
     """A speed family's files in ``out_dir``: family.json (the records and the settings),
     family.png and, when ``strides`` are given, one gait file per converged speed; returns the
-    records as JSON rows."""
+    records as JSON rows. ``timings`` False leaves out the solve times (wall clock), so that a
+    committed output is the same from run to run."""
     from dataclasses import asdict
 
     from biped_mj.analysis.family_figures import family_figure
@@ -307,6 +308,8 @@ def write_family(
     for row in rows:
         row["file"] = (family_file(row["speed_mps"]) if row["success"] and strides is not None
                        else None)
+        if not timings:
+            row.pop("solve_s", None)
     for v, stride in (strides or {}).items():
         spec = col.to_gait_spec(stride, name=f"collocated {v:.2f} m/s",
                                 step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS)

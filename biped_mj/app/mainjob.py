@@ -139,7 +139,8 @@ def speed_family(out_dir: Path, speeds: str) -> None:
         records, _ = solve_family(robot, parse_speeds(speeds), "paper", settings)
         folder = out_dir / f"family_robot_{robot.lower()}"
         folder.mkdir()
-        rows[robot] = write_family(folder, robot, speeds, "paper", settings, records, None)
+        rows[robot] = write_family(folder, robot, speeds, "paper", settings, records, None,
+                                   timings=False)
         ok = sum(r["success"] for r in rows[robot])
         print(f"robot {robot}: collocated speed family, {ok} of {len(rows[robot])} speeds")
     family_figure(rows, out_dir / "family.png",
