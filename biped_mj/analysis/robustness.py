@@ -643,7 +643,3 @@ def baseline(robot: str, workers: int | None = None, seeds: Sequence[int] | None
     result = run_sweep(robot, gait, sweeps, workers=workers, backend=backend, progress=progress)
     return cases(result)
 
-
-def iter_records(results: Iterable[dict[str, Any]]) -> Iterable[dict[str, Any]]:
-    for res in results:
-        yield from res["runs"]

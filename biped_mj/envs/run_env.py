@@ -3,9 +3,9 @@
 The plant is stepped through ``biped_mj.sim.rollout.ClosedLoop`` with a controller
 (``_ActionController``) whose ``control`` returns the environment's current action, so the
 rules of a run are the project's own, written once (``biped_mj.sim.rules``): the start at
-mid-stance of the reference with a seeded perturbation, the fall rules (a floor contact by
-any geom but a toe, or the hip below 0.5 m) as termination, and a MuJoCo instability (NaN or a
-warning) raised as ``SimulationError`` with the time and the state.
+mid-stance of the reference with a seeded perturbation, the fall rules (a contact with the
+ground by any geom but a toe, or the hip below 0.5 m) as termination, and a MuJoCo
+instability (NaN or a warning) raised as ``SimulationError`` with the time and the state.
 
 Spaces (all float64):
 

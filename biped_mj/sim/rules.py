@@ -1,14 +1,16 @@
 """The rules of a closed-loop run, written once for every controller and both stepping modes.
 
-- The plant: each robot's scene (robot on the floor plane) compiled from the MJCF generator's
-  strings (``load_model``; no file is read, so an installed wheel works the same).
+- The plant: each robot's scene under the run's scenario (``load_model``, through
+  ``sim.plant.build_plant``; compiled from the MJCF generator's strings, so no file is read and
+  an installed wheel works the same).
 - The start: mid-stance of the reference on the left toe (``initial_state``), with a seeded
   perturbation of the joint rates.
-- Pushes (``Push``): a force on the torso for ``duration`` s from the apex (centre-of-mass
+- Pushes: a scenario's (``sim.scenario.PushSpec``, timed from a gait event), or the command
+  line's ``Push``, a force on the torso for ``duration`` s from the apex (centre-of-mass
   vertical velocity turning negative) of a chosen stride's flight.
-- A fall ends a run as a result, not a crash: a floor contact by any geom but a toe
-  (``floor_touch``, MuJoCo's own plane-sphere and plane-capsule test), or the hip below
-  ``FALL_HIP_HEIGHT``.
+- A fall ends a run as a result, not a crash: a contact of any robot geom but a toe with any
+  world geom (floor, step, height field; the plant's ``fall_*`` contact sensors), or the hip
+  below ``FALL_HIP_HEIGHT``.
 - An instability (a non-finite state, or any MuJoCo warning) raises ``SimulationError`` with the
   time and the state; it is never written out as data.
 - A toe is "in contact" in the log when its sensor's normal force exceeds ``CONTACT_FORCE_MIN``.
