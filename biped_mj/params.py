@@ -9,7 +9,7 @@ Units: metres, kilograms, kg m^2, seconds, radians, newtons.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 G = 9.81  # m/s^2, gravitational acceleration
 
@@ -137,14 +137,83 @@ class ContactSpec:
 
 
 @dataclass(frozen=True)
+class KneeSprings:
+    """Parallel knee springs (not in the paper: its motive for prismatic knees is that they
+    "can hold springs to store energy"). The same spring sits on both knees, in parallel with
+    the knee motor; stiffness 0 (the default) is no spring.
+
+    The spring acts on the knee's joint coordinate theta in MuJoCo's sign (``model.JOINT_NAMES``;
+    Robot I: the knee flexion q_thigh - q_shank, rad, >= 0 bent; Robot II: the knee slide, m,
+    positive shortening the leg) with the torque (force) tau_s = -k (theta - theta_rest) and the
+    potential energy k (theta - theta_rest)^2 / 2. In the MJCF it is the knee joint's
+    ``stiffness`` and ``springref`` (MuJoCo: qfrc_spring = -stiffness (qpos - qpos_spring),
+    qpos_spring = springref; the knees' ref is 0). Robot I uses the rotary fields, Robot II the
+    slide fields.
+    """
+
+    knee_stiffness: float = 0.0  # N m/rad, Robot I's torsional knee spring
+    knee_rest: float = 0.0  # rad, Robot I's knee flexion at which that spring is relaxed
+    slide_stiffness: float = 0.0  # N/m, Robot II's linear spring on the knee slide
+    slide_rest: float = 0.0  # m, Robot II's slide (compression) at which it is relaxed
+
+    def __post_init__(self) -> None:
+        for name in ("knee_stiffness", "knee_rest", "slide_stiffness", "slide_rest"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"KneeSprings.{name} = {v!r}; allowed: a finite number")
+        for name in ("knee_stiffness", "slide_stiffness"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(
+                    f"KneeSprings.{name} = {getattr(self, name)!r}; allowed: >= 0"
+                )
+
+    def for_robot(self, robot: str) -> tuple[float, float]:
+        """(stiffness, rest) of ``robot``'s knee spring: N m/rad and rad for Robot I, N/m and
+        m for Robot II."""
+        if check_robot(robot) == "I":
+            return self.knee_stiffness, self.knee_rest
+        return self.slide_stiffness, self.slide_rest
+
+    def active(self, robot: str) -> bool:
+        """Whether ``robot`` has a knee spring (stiffness > 0)."""
+        return self.for_robot(robot)[0] > 0.0
+
+    @staticmethod
+    def of(robot: str, stiffness: float, rest: float) -> KneeSprings:
+        """The springs with ``robot``'s knee spring set (the other robot's fields zero)."""
+        if check_robot(robot) == "I":
+            return KneeSprings(knee_stiffness=float(stiffness), knee_rest=float(rest))
+        return KneeSprings(slide_stiffness=float(stiffness), slide_rest=float(rest))
+
+    def to_json(self, robot: str) -> dict[str, float | str]:
+        """``robot``'s knee spring as a JSON object (what a gait file records)."""
+        k, r = self.for_robot(robot)
+        unit = ("N m/rad", "rad") if robot == "I" else ("N/m", "m")
+        return {"joint": "knee", "stiffness": k, "rest": r,
+                "stiffness_unit": unit[0], "rest_unit": unit[1]}
+
+    @staticmethod
+    def from_json(robot: str, data: object) -> KneeSprings:
+        """Inverse of ``to_json`` (ValueError on a malformed object)."""
+        if not isinstance(data, dict) or not {"stiffness", "rest"} <= set(data):
+            raise ValueError(f"knee spring {data!r}; allowed: an object with 'stiffness' and "
+                             "'rest' (numbers)")
+        return KneeSprings.of(robot, data["stiffness"], data["rest"])
+
+
+@dataclass(frozen=True)
 class Params:
-    """Everything physical about the project's robots, in one frozen object."""
+    """Everything physical about the project's robots, in one frozen object.
+
+    A spring model is ``dataclasses.replace(PARAMS, springs=KneeSprings(...))`` or a named
+    preset (``with_springs``)."""
 
     body: BodyTable = field(default_factory=BodyTable)
     run: RunSpec = field(default_factory=RunSpec)
     actuation: Actuation = field(default_factory=Actuation)
     ranges: JointRanges = field(default_factory=JointRanges)
     contact: ContactSpec = field(default_factory=ContactSpec)
+    springs: KneeSprings = field(default_factory=KneeSprings)
     g: float = G  # m/s^2
 
 
@@ -158,3 +227,23 @@ def check_robot(robot: str) -> str:
     if robot not in ROBOTS:
         raise ValueError(f"unknown robot {robot!r}; allowed: {', '.join(ROBOTS)}")
     return robot
+
+
+# Named spring models. "none": today's robots. "codesigned": each robot's knee spring from the
+# co-design of spring and gait at 2 m/s (``biped-mj gait optimize --springs``: stiffness and
+# rest optimised with the stride for the motors' E_abs; docs/design.md, section "Knee springs").
+SPRING_PRESETS: dict[str, KneeSprings] = {
+    "none": KneeSprings(),
+}
+
+
+def with_springs(preset: str | KneeSprings, params: Params | None = None) -> Params:
+    """``params`` (default ``PARAMS``) with the knee springs of ``preset`` (a name of
+    ``SPRING_PRESETS`` or a ``KneeSprings``)."""
+    base = PARAMS if params is None else params
+    if isinstance(preset, KneeSprings):
+        return replace(base, springs=preset)
+    if preset not in SPRING_PRESETS:
+        raise ValueError(f"unknown spring model {preset!r}; allowed: "
+                         f"{', '.join(SPRING_PRESETS)}")
+    return replace(base, springs=SPRING_PRESETS[preset])

@@ -29,7 +29,12 @@ IPOPT gets exact first and second derivatives):
 - ``points(q) -> P`` (2, 8), the named points ``model.POINT_NAMES`` as columns, m;
 - ``point_velocities(q, qd) -> V`` (2, 8), m/s;
 - ``coms(q) -> C`` (2, 9), link COMs, m;
-- ``toe_w_jacobian(q) -> J`` (2, 11), d(swing toe)/dq.
+- ``toe_w_jacobian(q) -> J`` (2, 11), d(swing toe)/dq;
+- ``knee_spring(q, k, r) -> (tau_s, V_s)``: the knee springs' joint torques (8,) (``JOINT_NAMES``
+  order, -k (theta - r) on both knees, zero elsewhere) and potential energy (J) for a stiffness
+  k and rest r given as arguments (the co-design makes them decision variables);
+- ``spring_forces(q) -> Q_s`` (11,), the passive generalized force A^T [0, tau_s] of the
+  model's own springs (``params.KneeSprings``; zero without), as ``Biped.spring_forces``.
 """
 
 from __future__ import annotations
@@ -39,7 +44,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.params import PARAMS, Params, check_robot
-from biped_mj.robot.model import N_COORD, POINT_NAMES, Biped, col, geometry_terms
+from biped_mj.robot.model import (
+    JOINT_NAMES,
+    N_COORD,
+    N_JOINT,
+    POINT_NAMES,
+    Biped,
+    col,
+    geometry_terms,
+)
 
 Array = NDArray[np.float64]
 
@@ -119,6 +132,19 @@ class CasadiBiped:
         self.toe_w_jacobian = ca.Function("toe_w_jacobian", [q], [ca.jacobian(toe_w, q)],
                                           ["q"], ["J"])
         self.joint_matrix = self.model.joint_matrix  # (9, 9) [toe, joints] = A q[2:]
+        # knee springs: stiffness and rest as arguments, and the model's own
+        k_s, r_s = ca.SX.sym("k"), ca.SX.sym("r")
+        theta = ca.DM(self.joint_matrix[1:]) @ q[2:]
+        tau_s = ca.SX.zeros(N_JOINT)
+        energy = 0.0
+        for j in (JOINT_NAMES.index("knee_s"), JOINT_NAMES.index("knee_w")):
+            tau_s[j] = -k_s * (theta[j] - r_s)
+            energy = energy + 0.5 * k_s * (theta[j] - r_s) ** 2
+        self.knee_spring = ca.Function("knee_spring", [q, k_s, r_s], [tau_s, energy],
+                                       ["q", "k", "r"], ["tau_s", "V_s"])
+        own = self.knee_spring(q, self.model.spring_stiffness, self.model.spring_rest)[0]
+        q_s = ca.vertcat(0.0, 0.0, ca.DM(self.joint_matrix.T) @ ca.vertcat(0.0, own))
+        self.spring_forces = ca.Function("spring_forces", [q], [q_s], ["q"], ["Q_s"])
         self.point_index = {n: i for i, n in enumerate(POINT_NAMES)}
 
     # ------------------------------------------------------------------ numeric helpers

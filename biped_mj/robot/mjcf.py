@@ -33,6 +33,11 @@ Sensors ``grf_l``, ``grf_r``: the net force of the world body's geoms (in a scen
 only world geom the toes collide with) on each toe sphere, world frame, N; ``body1="world"``
 keeps the robot file compilable alone.
 
+Knee springs (``params.KneeSprings``, stiffness 0 by default): a knee joint with a spring gets
+``stiffness`` and ``springref`` (MuJoCo's joint spring, qfrc_spring = -stiffness (qpos -
+springref), the knee's ref being 0), on both knees; without one the attributes are left out, so
+``mjcf/*.xml`` (the robots without springs) do not change.
+
 Inertia: Table 1 gives I about the plane normal, which is MuJoCo's y axis. The other two axes
 only matter out of plane, where the planar joints allow no motion; they are set to I (x) and
 I/10 (z, the link axis), which satisfies the triangle inequality MuJoCo checks.
@@ -106,17 +111,24 @@ def robot_xml(robot: str, params: Params = PARAMS) -> str:
     head_r = 0.11  # m, visual/collision head sphere
     trunk_top = b.torso_with_head - 2 * head_r
 
+    k_spring, rest_spring = params.springs.for_robot(robot)
+    # the knee spring (params.KneeSprings): written only when there is one, so the robots
+    # without springs are the same files as before springs existed
+    spring = (
+        f' stiffness="{_f(k_spring)}" springref="{_f(rest_spring)}"' if k_spring > 0.0 else ""
+    )
+
     def leg(side: str) -> str:
         color = "leg_near" if side == "l" else "leg_far"
         if robot == "I":
             knee_joint = (
                 f'<joint name="knee_{side}" class="knee" range="{_f(rng.knee[0])} '
-                f'{_f(rng.knee[1])}"/>'
+                f'{_f(rng.knee[1])}"{spring}/>'
             )
         else:
             knee_joint = (
                 f'<joint name="knee_{side}" class="knee_slide" range="{_f(rng.knee_slide[0])} '
-                f'{_f(rng.knee_slide[1])}"/>'
+                f'{_f(rng.knee_slide[1])}"{spring}/>'
             )
         shank_pos = f"0 0 {_f(-t.l)}"
         return f"""

@@ -23,6 +23,11 @@ have a leading sample axis N. The equations of motion are Lagrange's (Eqs 4 and 
 
 evaluated as the Jacobian-transpose sum over links of m_i (a_ci + g y) plus I_i times the link's
 angular acceleration, which is the same expression as d/dt dL/dqd - dL/dq written out.
+
+Knee springs (``params.KneeSprings``, none by default) are a passive generalized force
+Q_s = -dV_s/dq (``spring_forces``) with potential V_s (``spring_energy``, included in
+``potential_energy``); T above stays the total generalized force, of which the springs supply
+Q_s and the motors the rest (joint torques: tau_motor = T_joint - ``spring_joint_torques``).
 """
 
 from __future__ import annotations
@@ -345,6 +350,9 @@ class Biped:
         self.is_slide = np.zeros(N_COORD, dtype=bool)
         if robot == "II":
             self.is_slide[[col(3), col(5)]] = True
+        # parallel knee springs (params.KneeSprings): N m/rad and rad (Robot I) or N/m and m
+        self.spring_stiffness, self.spring_rest = params.springs.for_robot(robot)
+        self.has_springs = self.spring_stiffness > 0.0
 
     # ----------------------------------------------------------------- kinematics
     def com(
@@ -399,10 +407,45 @@ class Biped:
         om = qd[:, self.link_angle_col]
         return 0.5 * (np.einsum("i,nix->n", self.masses, v**2) + om**2 @ self.inertias)
 
-    def potential_energy(self, q: Array) -> Array:
-        """J, (N,): Eq 3, sum m_i g y_ci."""
+    def potential_energy(self, q: Array, springs: bool = True) -> Array:
+        """J, (N,): Eq 3, sum m_i g y_ci, plus the knee springs' ``spring_energy`` (unless
+        ``springs`` is False; zero without springs)."""
         p, _, _ = self.com(q)
-        return self.params.g * p[..., 1] @ self.masses
+        out = self.params.g * p[..., 1] @ self.masses
+        if springs and self.has_springs:
+            out = out + self.spring_energy(q)
+        return out
+
+    # ------------------------------------------------------------------ knee springs
+    def spring_joint_torques(self, q: Array) -> Array:
+        """The knee springs' joint torques (N, 8), ``JOINT_NAMES`` order and MuJoCo's sign:
+        tau_s = -k (theta - theta_rest) on both knees (N m, or N for Robot II's slides), zero
+        elsewhere. The motors supply the rest of a joint torque: tau_motor = T_joint - tau_s."""
+        theta = self.joint_angles(q)
+        out = np.zeros_like(theta)
+        if self.has_springs:
+            knees = [JOINT_NAMES.index("knee_s"), JOINT_NAMES.index("knee_w")]
+            out[:, knees] = -self.spring_stiffness * (theta[:, knees] - self.spring_rest)
+        return out
+
+    def spring_forces(self, q: Array) -> Array:
+        """The springs' passive generalized force Q_s (N, 11) = [0, 0, A^T [0, tau_s]]
+        (``spring_joint_torques`` by virtual work; base columns zero): the equations of motion
+        with springs are M qdd + V + G = Q_s + A^T [toe, tau_motor] (+ the ground force), so
+        ``generalized_forces`` stays the total and Q_s is the springs' share of it."""
+        tau = self.spring_joint_torques(q)
+        out = np.zeros((len(tau), N_COORD))
+        out[:, 2:] = self.link_torques(tau)
+        return out
+
+    def spring_energy(self, q: Array) -> Array:
+        """J, (N,): the knee springs' potential energy, sum over both knees of
+        k (theta - theta_rest)^2 / 2 (Q_s = -dV_s/dq)."""
+        theta = self.joint_angles(q)
+        if not self.has_springs:
+            return np.zeros(len(theta))
+        knees = [JOINT_NAMES.index("knee_s"), JOINT_NAMES.index("knee_w")]
+        return 0.5 * self.spring_stiffness * ((theta[:, knees] - self.spring_rest) ** 2).sum(1)
 
     # ------------------------------------------------------------------- dynamics
     @staticmethod
@@ -462,7 +505,10 @@ class Biped:
     def forward_dynamics(
         self, q: Array, qd: Array, tau: Array, phase: str = "flight"
     ) -> Array:
-        """qdd (N, 11) from generalized forces ``tau`` (N, 11) (stance: base columns ignored)."""
+        """qdd (N, 11) from generalized forces ``tau`` (N, 11) (stance: base columns ignored).
+
+        ``tau`` is the total, as ``generalized_forces`` returns it: with knee springs, add
+        ``spring_forces(q)`` to the motors' generalized force."""
         q = _as2d(q, "q")
         blk = self._block(phase)
         mm = self.mass_matrix(q, phase)
