@@ -170,3 +170,28 @@ def test_spring_model_selection_and_bad_input() -> None:
         with_springs("soft")
     with pytest.raises(ValueError, match="knee spring"):
         KneeSprings.from_json("I", {"stiffness": 1.0})
+
+
+@pytest.mark.parametrize("flight", (False, True))
+def test_computed_torque_with_springs_is_the_motors(robot: str, flight: bool) -> None:
+    """``underactuated.output_computed_torque`` with springs: its torques plus the springs'
+    drive the model (forward dynamics, a solve with M's condition ~1e4: 1e-10 relative) to the
+    same qdd, and equal the unsprung robot's torques minus the spring torque (the springs act
+    on the joints only; the passive rows do not change)."""
+    from biped_mj.robot.underactuated import output_computed_torque
+
+    biped, bare = Biped(robot, _sprung(robot)), Biped(robot)
+    q, qd, _ = random_states(robot, 5, seed=97, phase="flight" if flight else "stance")
+    ydd = np.random.default_rng(98).normal(0.0, 20.0, (5, 8))
+    outputs = biped.joint_matrix[1:]
+    for i in range(5):
+        tau, qdd = output_computed_torque(biped, q[i], qd[i], outputs, ydd[i], flight)
+        tau0, qdd0 = output_computed_torque(bare, q[i], qd[i], outputs, ydd[i], flight)
+        np.testing.assert_array_equal(qdd, qdd0)
+        spring = biped.spring_joint_torques(q[i])[0]
+        np.testing.assert_allclose(tau, tau0 - spring, rtol=0, atol=1e-12 * np.abs(tau0).max())
+        if flight:
+            gen = biped.spring_forces(q[i])[0]
+            gen[2:] += biped.link_torques(tau)[0]
+            back = biped.forward_dynamics(q[i], qd[i], gen[None], "flight")[0]
+            assert rel_err(back[None], qdd[None]) <= 1e-10

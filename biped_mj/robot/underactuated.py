@@ -51,6 +51,9 @@ def output_computed_torque(
 ) -> tuple[Array, Array]:
     """Joint torques (8,) that give the outputs y = outputs @ q[2:] (8 linear combinations
     of q1..q9) the accelerations ``ydd`` (8,), for one sample; also the resulting qdd (11,).
+    With knee springs (``params.KneeSprings``) the torques are the motors': the total minus
+    ``Biped.spring_joint_torques`` (the springs act on the joints only, so the passive rows
+    and qdd do not change).
 
     The unknown qdd (11) solves, stacked: outputs qdd[2:] = ydd (8 rows); the passive rows
     E^T (M qdd + h) = 0 (stance: the toe, flight: base and toe); in stance qdd[:2] = 0. With
@@ -72,4 +75,6 @@ def output_computed_torque(
     qdd = np.linalg.solve(np.vstack(rows), np.concatenate(rhs))
     gen = mm @ qdd + h
     tau, _ = model.joint_torques(gen[None, 2:])
+    if model.has_springs:
+        tau = tau - model.spring_joint_torques(q)
     return tau[0], qdd
