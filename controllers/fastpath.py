@@ -215,8 +215,19 @@ def computed_torque_k(
 ) -> Array:
     """wdd (11,) that gives the outputs the accelerations ``ydd`` (8,) with the passive rows
     satisfied (stance: base fixed), and the generalized forces M_w wdd + h_w into ``gf``
-    (11,); the outputs' right inverse ``p_mat`` (9, 8) and null vector ``n_vec`` (9,)."""
-    rm = dynamics_k(dd, q, qd)
+    (11,); the outputs' right inverse ``p_mat`` (9, 8) and null vector ``n_vec`` (9,). In
+    stance gf[:2] is the force the floor must put on the pinned toe (N, x forward, y up)."""
+    dynamics_k(dd, q, qd)
+    return solve_torque_k(dd, p_mat, n_vec, ydd, flight, gf)
+
+
+@kernel(inline="always")
+def solve_torque_k(
+    dd: DynamicsData, p_mat: Array, n_vec: Array, ydd: Array, flight: bool, gf: Array
+) -> Array:
+    """``computed_torque_k`` on the [M_w | h_w] already in ``dd.rm`` (the same state): for a
+    second set of output accelerations at no second cost of the dynamics."""
+    rm = dd.rm
     u0 = dd.u0
     for i in range(9):
         a = 0.0

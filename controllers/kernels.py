@@ -1,15 +1,14 @@
 """The running tracker's per-step control law as ``numba`` kernels.
 
 ``control_k`` is the whole law, on the constant arrays of ``TrackerConsts`` and the mutable
-``TrackerState`` (phase, support, stride, blend, corrections, event log). ``RunningTracker``
-(``controllers.tracker``) builds both and wraps the kernel for Python callers;
-``biped_mj.sim.loop`` calls it from the compiled stepping loop. What the law does and why:
-``controllers.tracker``.
+``TrackerState`` (phase, support, stride, contact, blend, event inputs, event log).
+``RunningTracker`` (``controllers.tracker``) builds both and wraps the kernel for Python
+callers; ``biped_mj.sim.loop`` calls it from the compiled stepping loop. What the law does and
+why: ``controllers.tracker``.
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -25,20 +24,26 @@ from controllers.fastpath import (
     hip_angle_k,
     paper_state_k,
     point_rel,
+    solve_torque_k,
     tau_of_psi_k,
 )
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-JOINTS = 2  # output set of relative joints only (a stance toe that carries no load)
-HIP_S, HIP_W, KNEE_W, ANKLE_W = 2, 3, 4, 5  # rows of model.JOINT_NAMES
-TOUCH_SLACK = 1e-9  # m: a toe centre this close above one radius still touches (round-off)
+KNEE_S, HIP_S, HIP_W, KNEE_W, ANKLE_W = 1, 2, 3, 4, 5  # rows of model.JOINT_NAMES
+N_X = 2  # event state at the apex: forward COM speed (m/s), COM height above the last toe (m)
+N_U = 2  # event inputs: swing-leg touchdown angle (rad), stance-leg push-off extension (m)
+U_PLACE, U_PUSH = 0, 1
+LATE_SECANT_S = 2e-3  # s, the table's landing rates: secant over its last this long
+PUSH_FROM = 0.5  # fraction of the stance where the push-off extension starts (mid-stance)
 EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
 # TrackerState.si slots
-_PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS = range(7)
+(_PHASE, _SUPPORT, _STRIDE, _KEY, _BLEND_PENDING, _BLEND_ON, _N_EVENTS, _LOADED, _APEX_DONE,
+ _N_APEX, _CONE, _SEEN) = range(12)
 # TrackerState.sf slots
-_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _TOE_H, _TOE_HD, _T_TOUCHDOWN, _BLEND_T = range(8)
+(_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _T_TOUCHDOWN, _BLEND_T, _Z_SPEED, _T_APEX,
+ _F_T, _F_N) = range(10)
 
 
 class TrackerConsts(NamedTuple):
@@ -46,57 +51,46 @@ class TrackerConsts(NamedTuple):
 
     dyn: DynamicsData
     tab: TableData
-    outputs: Array  # (3, 8, 9): output matrices H of STANCE, FLIGHT, JOINTS (y = H q[2:])
-    basis_p: Array  # (3, 9, 8): right inverse of each H (``FastPath.output_basis``)
-    basis_n: Array  # (3, 9): null vector of each H
-    out_joint: Array  # (3, 8, 8): output change -> joint change (``output_to_joint_matrix``)
-    y_ref: Array  # (3, 3, n, 8): per output set, the reference and its two tau-derivatives
-    reach_dir: Array  # (8,): output change lowering the swing toe by 1 m at the landing pose
+    outputs: Array  # (2, 8, 9): output matrices H of STANCE, FLIGHT (y = H q[2:])
+    basis_p: Array  # (2, 9, 8): right inverse of each H (``FastPath.output_basis``)
+    basis_n: Array  # (2, 9): null vector of each H
+    out_joint: Array  # (2, 8, 8): output change -> joint change (``output_to_joint_matrix``)
+    y_ref: Array  # (2, 3, n, 8): per output set, the reference and its two tau-derivatives
+    y_late: Array  # (2, 8): per output set, the landing rates (``LATE_SECANT_S`` secant)
+    reach_dir: Array  # (8,): flight output change lowering the swing toe by 1 m (landing pose)
+    push_dir: Array  # (8,): stance output change lengthening the support leg by 1 m
     limits: Array  # (8,): N m or N, MuJoCo actuator order
     v_ref_liftoff: Array  # (2,): reference COM velocity at lift-off, m/s
     h_ref_liftoff: float  # m, reference COM height above the toe at lift-off
     stance: float  # s
     stride: float  # s
-    psi0: float  # rad, reference psi at touchdown
     kp: float  # 1/s^2
     kd: float  # 1/s
-    k_speed: float
-    k_speed_slow: float
-    speed_band: float
-    k_speed_near: float
-    near_band: float
-    k_flight_height: float
-    blend_time: float
-    blend_slope: float
-    late_reach_speed: float
-    late_fade: float
-    touchdown_force: float
-    touchdown_after: float
-    press_window: float
-    pinned_force: float
-    early_extrapolate: bool
-    h_ref: Array  # (n,): reference swing-toe (sphere centre) height above the floor, m
-    hd_ref: Array  # (n,): its rate, m/s
-    toe_jac: Array  # (8,): swing-toe height per unit output change (swing-leg outputs), m
-    press_dir: Array  # (8,): relative-joint change lowering the support toe by 1 m (landing)
-    press_jac: Array  # (8,): support-toe height per unit relative-joint change, m
-    press: bool
-    toe_servo: bool
-    tap_touchdown: bool
-    toe_radius: float  # m
-    servo_from: float
-    servo_to: float
-    kp_toe: float  # 1/s^2, toe-height gains on top of kp, kd (servo_omega over omega)
-    kd_toe: float  # 1/s
+    blend_time: float  # s
+    f_on: float  # N, toe force above which a toe is loaded (touchdown)
+    f_off: float  # N, toe force below which a loaded toe is unloaded (hysteresis)
+    min_flight: float  # s, flight time before a touchdown is looked for
+    mu: float  # friction coefficient the stance torques keep the predicted force inside
+    f_min: float  # N, least predicted normal force in stance
+    cone_weight: Array  # (8,): 1 / priority of each stance output (cone projection)
+    x_ref: Array  # (N_X,): event state the stride controller regulates to
+    u_ff: Array  # (N_U,): event inputs at the operating point
+    k_event: Array  # (N_U, N_X + 1): event gain on [x - x_ref, speed integral]
+    u_max: Array  # (N_U,): bound of each event input
+    v_target: float  # m/s, the forward speed the integral drives to
 
 
 class TrackerState(NamedTuple):
     """The tracker's mutable state (``_PHASE``.. and ``_T_LIFTOFF``.. name the slots)."""
 
-    si: IntArray  # (7,): phase, support, stride, output set, blend pending, blend on, events
-    sf: Array  # (8,): t lift-off, t the blend started (s), tau (s), tau rate, swing toe
-    #              height (m) and its rate (m/s), t touchdown (s), blend duration (s)
-    correction: Array  # (8,): flight correction of the outputs
+    si: IntArray  # (12,): phase, support, stride, output set, blend pending, blend on,
+    #               events, support toe loaded, apex passed, apexes, cone projections, the
+    #               support toe's load seen by its sensor in this stance
+    sf: Array  # (10,): t lift-off, t blend start (s), tau (s), tau rate, t touchdown (s),
+    #            blend duration (s), speed integral (m/s), t apex (s), predicted GRF (N)
+    correction: Array  # (8,): flight correction of the outputs (ballistic height)
+    u: Array  # (N_U,): event inputs of this stride
+    x_apex: Array  # (N_X,): event state at the last apex
     blend_e0: Array  # (8,): output error at the blend start
     blend_e1: Array  # (8,): output rate error at the blend start
     reference_mj: Array  # (8,): last joint reference, MuJoCo joint order
@@ -105,21 +99,24 @@ class TrackerState(NamedTuple):
     q: Array  # scratch (11,)
     qd_free: Array  # scratch (11,)
     qd_pinned: Array  # scratch (11,)
-    work: Array  # scratch (8, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces
+    work: Array  # scratch (12, 11): y, y_d, ref, ref_d, ref_dd, cmd, joint reference, forces,
+    #              cone scratch and F0, the ground-force map G (2 rows), a row scratch
 
 
 def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
-    """A tracker state in stance on leg ``support`` at time ``t`` with a 'start' event."""
+    """A tracker state in loaded stance on leg ``support`` at time ``t`` with a 'start'
+    event."""
     st = TrackerState(
-        si=np.zeros(7, dtype=np.int64), sf=np.zeros(8), correction=np.zeros(8),
-        blend_e0=np.zeros(8), blend_e1=np.zeros(8),
+        si=np.zeros(12, dtype=np.int64), sf=np.zeros(10), correction=np.zeros(8),
+        u=np.zeros(N_U), x_apex=np.zeros(N_X), blend_e0=np.zeros(8), blend_e1=np.zeros(8),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
-        work=np.zeros((8, 11)),
+        work=np.zeros((12, 11)),
     )
     st.si[_SUPPORT] = support
     st.si[_KEY] = STANCE
-    st.sf[_T_LIFTOFF] = st.sf[_T_BLEND] = st.sf[_T_TOUCHDOWN] = t
+    st.si[_LOADED] = 1
+    st.sf[_T_LIFTOFF] = st.sf[_T_BLEND] = st.sf[_T_TOUCHDOWN] = st.sf[_T_APEX] = t
     st.sf[_TAU_RATE] = 1.0
     st.si[_N_EVENTS] = 1
     st.ev_t[0] = t
@@ -165,21 +162,14 @@ def _smooth(x: float) -> tuple[float, float, float]:
 
 
 @kernel(inline="always")
-def placement_shift(
-    k_fast: float, k_slow: float, band: float, k_near: float, near_band: float, dv: float
-) -> float:
-    """Foot-placement shift (rad) for a forward velocity error ``dv`` (m/s): slope ``k_slow``
-    well below zero error and ``k_fast`` well above, joined smoothly across +-``band`` (a
-    hyperbola; ``band`` 0: the two lines meeting at zero), plus ``k_near`` more slope near zero
-    error that saturates beyond +-``near_band`` (a tanh of height ``k_near * near_band``)."""
-    if band > 0.0:
-        k_mid, k_half = 0.5 * (k_fast + k_slow), 0.5 * (k_fast - k_slow)
-        shift = k_mid * dv + k_half * (math.sqrt(dv**2 + band**2) - band)
-    else:
-        shift = (k_fast if dv >= 0.0 else k_slow) * dv
-    if near_band > 0.0:
-        shift += k_near * near_band * math.tanh(dv / near_band)
-    return shift
+def event_inputs(c: TrackerConsts, x: Array, z: float, u: Array) -> None:
+    """Event inputs (N_U,) into ``u`` from the apex state ``x`` (N_X,) and the speed integral
+    ``z`` (m/s, summed per stride): u_ff - K [x - x_ref; z], each clipped to +-u_max."""
+    for i in range(N_U):
+        a = c.u_ff[i] - c.k_event[i, N_X] * z
+        for j in range(N_X):
+            a -= c.k_event[i, j] * (x[j] - c.x_ref[j])
+        u[i] = min(max(a, -c.u_max[i]), c.u_max[i])
 
 
 @kernel(inline="always")
@@ -187,32 +177,38 @@ def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
     """Stance time tau (s) of the measured hip angle and its rate."""
     psi, psid = hip_angle_k(c.dyn, q, qd)
     tau = tau_of_psi_k(c.tab, psi)
-    slope = dpsi_dtau_k(c.tab, tau)
-    if c.early_extrapolate and tau <= 0.0:
-        # before the designed touchdown angle (an early touchdown): negative stance time
-        # along the touchdown slope, so the landing motion goes on instead of freezing
-        tau = (psi - c.psi0) / slope
-    return tau, psid / slope
+    return tau, psid / dpsi_dtau_k(c.tab, tau)
 
 
 @kernel(inline="always")
 def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
-    """Enter flight and set the touchdown corrections from the state at lift-off. The flight
-    is ballistic: the COM's height at the nominal touchdown exceeds the design by dy, so the
-    swing toe reaches dy further down; a forward velocity error shifts the swing leg's
-    touchdown angle (foot placement)."""
+    """Enter flight. The flight is ballistic: the COM's height at the nominal touchdown exceeds
+    the design by dy, so the swing toe reaches dy further down (the model's prediction, no
+    gain)."""
     st.si[_PHASE] = FLIGHT
-    st.sf[_T_LIFTOFF] = t
-    _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
-    dv0 = qd[0] + dvx - c.v_ref_liftoff[0]
+    st.si[_APEX_DONE] = st.si[_SEEN] = 0
+    st.sf[_T_LIFTOFF] = st.sf[_T_APEX] = t
+    _, dy_com, _, dvy = point_rel(c.dyn.com_terms, q, qd, True)
     dv1 = qd[1] + dvy - c.v_ref_liftoff[1]
     dy = dy_com - c.h_ref_liftoff + dv1 * (c.stride - c.stance)
     for i in range(8):
-        st.correction[i] = c.k_flight_height * dy * c.reach_dir[i]
-    # -q4: too fast, foot further forward
-    st.correction[HIP_W] -= placement_shift(c.k_speed, c.k_speed_slow, c.speed_band,
-                                            c.k_speed_near, c.near_band, dv0)
+        st.correction[i] = dy * c.reach_dir[i]
     _event(st, 1, t)
+
+
+@kernel(inline="always")
+def _apex(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
+    """The apex of the flight (COM vertical velocity turning down): measure the event state,
+    integrate the speed error, set the event inputs of this stride (the landing leg's angle
+    now, the push-off in the coming stance)."""
+    _, dy_com, dvx, _ = point_rel(c.dyn.com_terms, q, qd, True)
+    st.x_apex[0] = qd[0] + dvx
+    st.x_apex[1] = dy_com
+    st.sf[_Z_SPEED] += st.x_apex[0] - c.v_target
+    event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.u)
+    st.si[_APEX_DONE] = 1
+    st.si[_N_APEX] += 1
+    st.sf[_T_APEX] = t
 
 
 @kernel(inline="always")
@@ -220,6 +216,7 @@ def _touchdown(st: TrackerState, t: float) -> None:
     st.si[_PHASE] = STANCE
     st.si[_SUPPORT] = 1 - st.si[_SUPPORT]
     st.si[_STRIDE] += 1
+    st.si[_LOADED] = st.si[_SEEN] = 1
     st.correction[:] = 0.0
     st.sf[_T_BLEND] = st.sf[_T_TOUCHDOWN] = t
     st.si[_BLEND_PENDING] = 1
@@ -227,36 +224,15 @@ def _touchdown(st: TrackerState, t: float) -> None:
 
 
 @kernel(inline="always")
-def _height_servo(
-    c: TrackerConsts, st: TrackerState, ref: Array, ref_d: Array, ref_dd: Array, dh: float,
-    dhd: float, jac: Array, direction: Array, weight: float,
-) -> None:
-    """Shift the output reference (8,) and its rates along ``direction`` (output change that
-    lowers a toe by 1 m) so that the toe's height follows its target: ``dh``, ``dhd`` the
-    measured height and rate above the target's (m, m/s), ``jac`` (8,) the toe's height per
-    unit output change, which accounts for the outputs' own tracking errors (first order);
-    ``weight`` in [0, 1] fades the servo in. The toe-height error gets its own, stiffer PD
-    (``kp_toe``, ``kd_toe``) on top of the outputs'. Needs y, y_d in ``st.work[0:2]``."""
-    extra = weight * (c.kp_toe * dh + c.kd_toe * dhd)
-    w = st.work
-    for j in range(8):
-        dh += jac[j] * (ref[j] - w[0, j])
-        dhd += jac[j] * (ref_d[j] - w[1, j])
-    for j in range(8):
-        ref[j] += weight * dh * direction[j]
-        ref_d[j] += weight * dhd * direction[j]
-        ref_dd[j] += extra * direction[j]
-
-
-@kernel(inline="always")
 def _reference(
     c: TrackerConsts, st: TrackerState, t: float, ref: Array, ref_d: Array, ref_dd: Array
 ) -> None:
-    """Output reference of the current phase and its first two time derivatives (8,) each.
-
-    Needs the measured outputs y, y_d in ``st.work[0:2]`` and the swing toe's height and rate
-    in ``st.sf`` (``control_k`` puts them there)."""
-    y_all = c.y_ref[st.si[_KEY]]
+    """Output reference of the current phase and its first two time derivatives (8,) each:
+    the table, past the nominal touchdown carried on at the landing rates (the designed
+    landing's downward toe speed goes on until the floor is met), plus the event inputs and
+    the touchdown blend."""
+    key = st.si[_KEY]
+    y_all = c.y_ref[key]
     y, y1, y2 = y_all[0], y_all[1], y_all[2]
     tau, rate = st.sf[_TAU], st.sf[_TAU_RATE]
     dtau = c.tab.dtau
@@ -267,55 +243,44 @@ def _reference(
     flight = st.si[_PHASE] == FLIGHT
     tf_flight = c.stride - c.stance
     s0, s1, s2 = _smooth((tau - c.stance) / tf_flight)
+    # placement: faded in from the apex to the nominal touchdown
+    t_fade = max(c.stride - (st.sf[_T_APEX] - st.sf[_T_LIFTOFF] + c.stance), 1e-3)
+    p0, p1, p2 = _smooth((tau - c.stance - (st.sf[_T_APEX] - st.sf[_T_LIFTOFF])) / t_fade)
+    if st.si[_APEX_DONE] == 0:
+        p0 = p1 = p2 = 0.0
+    # push-off: (x - x0)^2 / (1 - x0)^2 of the stance fraction x past PUSH_FROM
+    xs = (tau / c.stance - PUSH_FROM) / (1.0 - PUSH_FROM)
+    w_s = c.stance * (1.0 - PUSH_FROM)
+    if xs > 0.0 and not flight:
+        xs = min(xs, 1.0)
+        q0, q1, q2 = xs * xs, 2.0 * xs * rate / w_s, 2.0 * rate**2 / w_s**2
+    else:
+        q0 = q1 = q2 = 0.0
     for j in range(8):
         r = y[i, j] + f * (y[i + 1, j] - y[i, j])
         r1 = (y1[i, j] + f * (y1[i + 1, j] - y1[i, j])) * rate
         r2 = (y2[i, j] + f * (y2[i + 1, j] - y2[i, j])) * rate**2
-        if tau < 0.0:  # early touchdown (early_extrapolate): second-order extrapolation
-            e = tau
-            r = y[0, j] + y1[0, j] * e + 0.5 * y2[0, j] * e**2
-            r1 = (y1[0, j] + y2[0, j] * e) * rate
-        if late > 0.0 and c.late_fade > 0.0:
-            # touchdown is late: carry on from the landing rates, the landing accelerations
-            # fading out over ``late_fade`` (no step in the commanded acceleration) while the
-            # toe's reach-down speed fades in over the same time
-            tf = c.late_fade
-            e = math.exp(-late / tf)
-            reach = c.late_reach_speed * c.reach_dir[j]
-            r = r + r1 * late + r2 * tf * (late - tf * (1 - e)) + reach * (late - tf * (1 - e))
-            r1 = r1 + r2 * tf * (1 - e) + reach * (1 - e)
-            r2 = r2 * e + reach * e / tf
-        elif late > 0.0:  # touchdown is late: carry on at the landing rates, reaching down
-            r = r + r1 * late + c.late_reach_speed * late * c.reach_dir[j]
-            r1 = r1 + c.late_reach_speed * c.reach_dir[j]
+        if late > 0.0:  # touchdown is late: on at the landing rates (secant of the last
+            # LATE_SECANT_S of the table: its last sample is the end of a spline segment)
+            r1 = c.y_late[key, j]
+            r = r + r1 * late
             r2 = 0.0
         if flight:
             cj = st.correction[j]
             r = r + cj * s0
             r1 = r1 + cj * s1 / tf_flight
             r2 = r2 + cj * s2 / tf_flight**2
+            if j == HIP_W:  # -q4: a positive input puts the foot further forward
+                u = st.u[U_PLACE]
+                r -= u * p0
+                r1 -= u * p1 / t_fade
+                r2 -= u * p2 / t_fade**2
+        else:
+            d = st.u[U_PUSH] * c.push_dir[j]
+            r += d * q0
+            r1 += d * q1
+            r2 += d * q2
         ref[j], ref_d[j], ref_dd[j] = r, r1, r2
-    if flight and c.toe_servo:
-        servo = _smooth(((tau - c.stance) / tf_flight - c.servo_from)
-                        / (c.servo_to - c.servo_from))[0]
-        if servo > 0.0:
-            # the swing toe's height if the outputs were at their references, against the
-            # reference height; the reach direction closes the difference (first order)
-            if late > 0.0:  # past the nominal touchdown: on down at the reach speed
-                h_r, hd_r = c.h_ref[-1] - c.late_reach_speed * late, -c.late_reach_speed
-            else:
-                h_r = c.h_ref[i] + f * (c.h_ref[i + 1] - c.h_ref[i])
-                hd_r = (c.hd_ref[i] + f * (c.hd_ref[i + 1] - c.hd_ref[i])) * rate
-            _height_servo(c, st, ref, ref_d, ref_dd, st.sf[_TOE_H] - h_r,
-                          st.sf[_TOE_HD] - hd_r, c.toe_jac, c.reach_dir, servo)
-    if (c.press and st.si[_KEY] == JOINTS and tau < c.press_window * c.stance
-            and st.si[_STRIDE] > 0):
-        # a landing toe that carries no load yet: on down at the reach speed from the
-        # touchdown on, with the toe servo's stiffness, until the floor takes the load
-        v = c.late_reach_speed
-        h_r = c.toe_radius - v * (t - st.sf[_T_TOUCHDOWN])
-        _height_servo(c, st, ref, ref_d, ref_dd, st.q[1] - h_r, st.qd_free[1] + v,
-                      c.press_jac, c.press_dir, 1.0)
     if st.si[_BLEND_ON] == 1:
         tb = st.sf[_BLEND_T]
         xb = (t - st.sf[_T_BLEND]) / tb
@@ -332,10 +297,79 @@ def _reference(
 
 @kernel(inline="always")
 def _sync_state(c: TrackerConsts, st: TrackerState, qpos: Array, qvel: Array) -> None:
-    """Paper state of the current labelling into the scratch q, qd_free, qd_pinned."""
+    """Paper state of the current labelling into the scratch q, qd_free, qd_pinned: the base
+    is the measured support toe, wherever it is."""
     paper_state_k(c.dyn, qpos, qvel, st.si[_SUPPORT], False, st.q, st.qd_free)
     st.qd_pinned[:] = st.qd_free
     st.qd_pinned[0] = st.qd_pinned[1] = 0.0
+
+
+@kernel(inline="always")
+def _cone_project(c: TrackerConsts, st: TrackerState, cmd: Array, f0: Array, g: Array) -> int:
+    """Keep the predicted ground force F = f0 + g cmd ((2,), (2, 8); N, x forward, y up) in
+    the friction cone |F_x| <= mu F_y with F_y >= f_min: the least change of the commanded
+    output accelerations ``cmd`` (8,), weighted by 1 / ``cone_weight`` (the low-priority
+    outputs give way first), onto the violated constraints (one, else the cone's vertex).
+    Returns how many constraints were active (0: feasible as commanded)."""
+    fx, fy = f0[0], f0[1]
+    for j in range(8):
+        fx += g[0, j] * cmd[j]
+        fy += g[1, j] * cmd[j]
+    # constraints a . F <= b: -F_y <= -f_min, F_x - mu F_y <= 0, -F_x - mu F_y <= 0
+    viol = 0
+    for k in range(3):
+        ax, ay, b = (0.0, -1.0, -c.f_min) if k == 0 else (
+            (1.0, -c.mu, 0.0) if k == 1 else (-1.0, -c.mu, 0.0))
+        if ax * fx + ay * fy > b + 1e-9:
+            viol += 1 << k
+    if viol == 0:
+        return 0
+    # single constraint projections, then the vertex (F_y = f_min, F_x = +-mu f_min)
+    wv = st.work[8]
+    for k in (0, 1, 2, 3):
+        if k < 3 and not (viol >> k) & 1:
+            continue
+        if k < 3:
+            ax, ay, b = (0.0, -1.0, -c.f_min) if k == 0 else (
+                (1.0, -c.mu, 0.0) if k == 1 else (-1.0, -c.mu, 0.0))
+            # row a^T g, residual
+            den, res = 0.0, ax * fx + ay * fy - b
+            for j in range(8):
+                aj = ax * g[0, j] + ay * g[1, j]
+                wv[j] = aj
+                den += aj * aj * c.cone_weight[j]
+            if den <= 0.0:
+                continue
+            nfx, nfy = fx, fy
+            for j in range(8):
+                dj = -c.cone_weight[j] * wv[j] * res / den
+                nfx += g[0, j] * dj
+                nfy += g[1, j] * dj
+            ok = (-nfy <= -c.f_min + 1e-6 and nfx - c.mu * nfy <= 1e-6
+                  and -nfx - c.mu * nfy <= 1e-6)
+            if ok:
+                for j in range(8):
+                    cmd[j] -= c.cone_weight[j] * wv[j] * res / den
+                return 1
+        else:
+            # vertex: both components of F fixed, F = (sgn mu f_min, f_min)
+            sgn = 1.0 if fx > 0.0 else -1.0
+            r0, r1 = fx - sgn * c.mu * c.f_min, fy - c.f_min
+            g00 = g01 = g11 = 0.0
+            for j in range(8):
+                wj = c.cone_weight[j]
+                g00 += g[0, j] * g[0, j] * wj
+                g01 += g[0, j] * g[1, j] * wj
+                g11 += g[1, j] * g[1, j] * wj
+            det = g00 * g11 - g01 * g01
+            if det <= 0.0:
+                return 3
+            l0 = (g11 * r0 - g01 * r1) / det
+            l1 = (-g01 * r0 + g00 * r1) / det
+            for j in range(8):
+                cmd[j] -= c.cone_weight[j] * (g[0, j] * l0 + g[1, j] * l1)
+            return 2
+    return 0
 
 
 @kernel
@@ -345,36 +379,38 @@ def control_k(
 ) -> None:
     """Actuator commands (8,) into ``ctrl`` (MuJoCo actuator order) for the state at time
     ``t``; ``toe_force`` (2,): normal force of the floor on the left and right toe (N), as the
-    contact sensors read it (one physics step old); a toe counts as touching the floor only
-    where the state puts it there (the sphere on the floor plane, MuJoCo's own test)."""
+    contact sensors read it (one physics step old). Contact is what the sensors say (with
+    hysteresis), never a test of the state against an assumed floor."""
     si, sf = st.si, st.sf
     _sync_state(c, st, qpos, qvel)
     q = st.q
     if si[_PHASE] == STANCE:
+        # hysteresis: loaded above f_on, unloaded below f_off once a load has been sensed in
+        # this stance (a run starts in stance before the sensor's first reading)
+        f_s = toe_force[si[_SUPPORT]]
+        if f_s > c.f_on:
+            si[_LOADED] = si[_SEEN] = 1
+        elif f_s < c.f_off and si[_SEEN] == 1:
+            si[_LOADED] = 0
         sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
-        if sf[_TAU] >= c.stance:  # the toe's own rates count for the COM velocity
+        # lift-off at the end of the stance reference, or once the toe has unloaded past
+        # mid-stance (the COM velocity counts the toe's own rates)
+        if sf[_TAU] >= c.stance or (si[_LOADED] == 0 and sf[_TAU] > 0.5 * c.stance):
             _liftoff(c, st, t, q, st.qd_free)
     if si[_PHASE] == FLIGHT:
-        sf[_TAU], sf[_TAU_RATE] = max(c.stance + (t - sf[_T_LIFTOFF]), c.stance), 1.0
-        late_enough = t - sf[_T_LIFTOFF] > c.touchdown_after * (c.stride - c.stance)
-        # the swing toe's (sphere centre's) height above the floor and its rate: the touch
-        # test here, the toe-height servo in the reference
-        _, dy, _, dvy = point_rel(c.dyn.toe_w_terms, q, st.qd_free, True)
-        sf[_TOE_H], sf[_TOE_HD] = q[1] + dy, st.qd_free[1] + dvy
-        f_w = toe_force[1 - si[_SUPPORT]]
-        landed = f_w > c.touchdown_force and sf[_TOE_H] <= c.toe_radius + TOUCH_SLACK
-        if c.tap_touchdown and sf[_TAU] > c.stride:
-            landed = landed or f_w > 0.0  # past the nominal touchdown any sensed force lands
-        if late_enough and landed:
+        sf[_TAU], sf[_TAU_RATE] = c.stance + (t - sf[_T_LIFTOFF]), 1.0
+        if si[_APEX_DONE] == 0:
+            _, _, _, dvy = point_rel(c.dyn.com_terms, q, st.qd_free, True)
+            if st.qd_free[1] + dvy <= 0.0:
+                _apex(c, st, t, q, st.qd_free)
+        if t - sf[_T_LIFTOFF] > c.min_flight and toe_force[1 - si[_SUPPORT]] > c.f_on:
             _touchdown(st, t)  # the legs are relabelled: the state anew
             _sync_state(c, st, qpos, qvel)
             sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
-    # the support toe is pinned while it touches the floor and its sensor carries the load
-    pinned = (si[_PHASE] == STANCE and toe_force[si[_SUPPORT]] > c.pinned_force
-              and q[1] <= c.toe_radius + TOUCH_SLACK)
+    # the stance model is pinned at the measured toe while the toe is loaded
+    pinned = si[_PHASE] == STANCE and si[_LOADED] == 1
     qd = st.qd_pinned if pinned else st.qd_free
-    # an unloaded stance toe: no ground to turn the torso against, so relative joints only
-    key = si[_PHASE] if pinned or si[_PHASE] == FLIGHT else JOINTS
+    key = si[_PHASE]
     if key != si[_KEY]:  # entering another output set: blend from where it is
         si[_KEY] = key
         si[_BLEND_PENDING] = 1
@@ -398,12 +434,26 @@ def control_k(
         si[_BLEND_ON] = 1
         sf[_T_BLEND] = t
         sf[_BLEND_T] = c.blend_time
-        if si[_PHASE] == STANCE:  # a touchdown further into the stance reference: longer
-            sf[_BLEND_T] += c.blend_slope * max(sf[_TAU], 0.0)
     _reference(c, st, t, ref, ref_d, ref_dd)
     for i in range(8):
         cmd[i] = ref_dd[i] + c.kd * (ref_d[i] - y_d[i]) + c.kp * (ref[i] - y[i])
-    computed_torque_k(c.dyn, q, qd, c.basis_p[key], c.basis_n[key], cmd, not pinned, gf)
+    if pinned:
+        # the ground force is affine in the commanded accelerations: F = f0 + G cmd
+        computed_torque_k(c.dyn, q, qd, c.basis_p[key], c.basis_n[key], cmd, False, gf)
+        gmat, f0 = w[9:11, :8], w[8, 8:10]
+        _ground_force_map(c, key, gmat, w[11, :9])
+        f0[0], f0[1] = gf[0], gf[1]
+        for j in range(8):
+            f0[0] -= gmat[0, j] * cmd[j]
+            f0[1] -= gmat[1, j] * cmd[j]
+        active = _cone_project(c, st, cmd, f0, gmat)
+        if active:
+            si[_CONE] += 1
+            solve_torque_k(c.dyn, c.basis_p[key], c.basis_n[key], cmd, False, gf)
+        sf[_F_T], sf[_F_N] = gf[0], gf[1]
+    else:
+        computed_torque_k(c.dyn, q, qd, c.basis_p[key], c.basis_n[key], cmd, True, gf)
+        sf[_F_T] = sf[_F_N] = 0.0
     # the joint reference for logging: the output error mapped back to joints
     aj, kj = c.dyn.a_joint, c.out_joint[key]
     for i in range(8):
@@ -420,6 +470,30 @@ def control_k(
         st.reference_mj[i] = joints_ref[perm[i]]
 
 
+@kernel(inline="always")
+def _ground_force_map(c: TrackerConsts, key: int, gmat: Array, row: Array) -> None:
+    """G (2, 8): the pinned stance's ground force per unit commanded output acceleration, from
+    the [M_w | h_w] of the last ``computed_torque_k`` (``dyn.rm``): F = M_w[:2, 2:] w[2:] +
+    h_w[:2] with w[2:] = (I - n m2 / s2) P ydd + const (the toe-moment row m2 = M_w[2, 2:]
+    eliminated, s2 = m2 . n)."""
+    rm = c.dyn.rm
+    p_mat, n_vec = c.basis_p[key], c.basis_n[key]
+    s2 = 0.0
+    for j in range(9):
+        s2 += rm[2, 2 + j] * n_vec[j]
+    for r in range(2):
+        an = 0.0
+        for j in range(9):
+            an += rm[r, 2 + j] * n_vec[j]
+        for j in range(9):
+            row[j] = rm[r, 2 + j] - an * rm[2, 2 + j] / s2
+        for k in range(8):
+            acc = 0.0
+            for j in range(9):
+                acc += row[j] * p_mat[j, k]
+            gmat[r, k] = acc
+
+
 @kernel
 def control_sequence_k(
     c: TrackerConsts, st: TrackerState, t: Array, qpos: Array, qvel: Array, toe_force: Array,
@@ -431,6 +505,3 @@ def control_sequence_k(
         if event_room(st) < 4:
             break
         control_k(c, st, t[i], qpos[i], qvel[i], toe_force[i], ctrl[i])
-
-
-# ----------------------------------------------------------------------------- wrapper

@@ -35,15 +35,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.gait.table import StrideTable
-from biped_mj.params import PARAMS
 from biped_mj.robot.model import Biped
-from controllers.fastpath import (
-    FastPath,
-    FastTable,
-    point_rel,
-)
-from controllers.gains import ROBOT_GAINS, TrackerGains
+from controllers.fastpath import FastPath, FastTable
+from controllers.gains import CONE_PRIORITY, TrackerGains, derive_gains
 from controllers.kernels import (
+    _CONE,
+    _F_N,
+    _F_T,
+    _N_APEX,
     _N_EVENTS,
     _PHASE,
     _STRIDE,
@@ -54,8 +53,10 @@ from controllers.kernels import (
     FLIGHT,
     HIP_S,
     HIP_W,
-    JOINTS,
+    KNEE_S,
     KNEE_W,
+    LATE_SECANT_S,
+    PUSH_FROM,
     STANCE,
     TrackerConsts,
     control_k,
@@ -65,8 +66,24 @@ from controllers.kernels import (
 Array = NDArray[np.float64]
 
 
+def _one_sided(table: StrideTable) -> tuple[Array, Array, Array]:
+    """The table's q, qd, qdd (n, 11) with the end samples' rates and accelerations one-sided:
+    a gait with a designed impact has its velocity jump at the stride's ends, which the
+    table's spline samples there as an acceleration spike (1e5 rad/s^2 on the collocated
+    gaits); the reference takes the rates of the stance's start and the flight's end from the
+    neighbouring samples instead (linear extrapolation of qd, qdd held)."""
+    q, qd, qdd = table.q, table.qd.copy(), table.qdd.copy()
+    for end, a, b in ((0, 1, 2), (-1, -2, -3)):
+        qd[end] = 2.0 * qd[a] - qd[b]
+        qdd[end] = qdd[a]
+    return q, qd, qdd
+
+
 class RunningTracker:
-    """Tracks ``table`` on the MuJoCo robot; call ``control`` once per physics step."""
+    """Tracks ``table`` on the MuJoCo robot; call ``control`` once per physics step.
+
+    ``gains`` None: ``derive_gains`` of the table's timing, without event feedback (the
+    closed loop of ``biped_mj.sim`` adds the event gains of the gait's return map)."""
 
     def __init__(
         self, model: Biped, table: StrideTable, limits: Array, gains: TrackerGains | None = None
@@ -74,9 +91,12 @@ class RunningTracker:
         self.model = model
         self.table = table
         self.fast = FastPath(model)
-        self.gains = gains or ROBOT_GAINS[model.robot]
+        k_lo = int(round(table.stance / table.dtau))
+        c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
+        self.gains = gains or derive_gains(
+            table.stance, table.stride - table.stance, model.total_mass * model.params.g,
+            float(cv[0, 0]))
         g = self.gains
-        w_toe = g.omega if g.servo_omega is None else g.servo_omega
         a = model.joint_matrix[1:]  # (8, 9) joint angles from q1..q9
         self.outputs = {STANCE: a.copy(), FLIGHT: a.copy()}
         swaps = [(STANCE, HIP_S, 6), (FLIGHT, HIP_W, 3), (FLIGHT, HIP_S, 6)]
@@ -85,19 +105,10 @@ class RunningTracker:
             # MuJoCo's pitch sign; in flight the trailing hip absorbs the angular momentum
             self.outputs[phase][row] = 0.0
             self.outputs[phase][row, col_q] = -1.0
-        self.outputs[JOINTS] = a
-        keys = (STANCE, FLIGHT, JOINTS)
+        keys = (STANCE, FLIGHT)
         hs = [self.outputs[k] for k in keys]
         bases = [self.fast.output_basis(h) for h in hs]
-        k_lo = int(round(table.stance / table.dtau))
-        c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
-        reach_dir, toe_jac = self._reach_direction()
-        press_dir, press_jac = self._press_direction()
-        h_ref, hd_ref = np.zeros(len(table.q)), np.zeros(len(table.q))
-        r_toe = PARAMS.contact.toe_radius  # the paper's toe point is the sphere's centre
-        for i in range(len(table.q)):  # swing toe above the floor (the support toe's level)
-            _, dy, _, dvy = point_rel(self.fast.data.toe_w_terms, table.q[i], table.qd[i], True)
-            h_ref[i], hd_ref[i] = r_toe + table.q[i, 1] + dy, table.qd[i, 1] + dvy
+        n_sec = max(int(round(LATE_SECANT_S / table.dtau)), 1)
         self.consts = TrackerConsts(
             dyn=self.fast.data,
             tab=FastTable(table).data,
@@ -108,67 +119,61 @@ class RunningTracker:
                 np.stack([self.fast.output_to_joint_matrix(h) for h in hs])
             ),
             y_ref=np.ascontiguousarray(np.stack([
-                np.stack([x[:, 2:] @ h.T for x in (table.q, table.qd, table.qdd)]) for h in hs
+                np.stack([x[:, 2:] @ h.T for x in _one_sided(table)]) for h in hs
             ])),
-            reach_dir=reach_dir,
-            press_dir=press_dir, press_jac=press_jac, press=g.press,
+            y_late=np.ascontiguousarray(np.stack([
+                (table.q[-2, 2:] - table.q[-2 - n_sec, 2:]) @ h.T / (n_sec * table.dtau)
+                for h in hs])),
+            reach_dir=self._reach_direction(),
+            push_dir=self._push_direction(),
             limits=np.asarray(limits, dtype=float).copy(),
             v_ref_liftoff=np.ascontiguousarray(cv[0]),
             h_ref_liftoff=float(c[0, 1] - table.q[k_lo, 1]),
-            stance=float(table.stance), stride=float(table.stride), psi0=float(table.psi[0]),
-            kp=g.omega**2, kd=2.0 * g.zeta * g.omega,
-            k_speed=g.k_speed,
-            k_speed_slow=g.k_speed if g.k_speed_slow is None else g.k_speed_slow,
-            speed_band=g.speed_band, k_speed_near=g.k_speed_near, near_band=g.near_band,
-            k_flight_height=g.k_flight_height, blend_time=g.blend_time,
-            blend_slope=g.blend_slope,
-            late_reach_speed=g.late_reach_speed, late_fade=g.late_fade,
-            touchdown_force=g.touchdown_force, touchdown_after=g.touchdown_after,
-            press_window=g.press_window, pinned_force=g.pinned_force,
-            early_extrapolate=g.early_extrapolate,
-            h_ref=h_ref, hd_ref=hd_ref, toe_jac=toe_jac,
-            toe_servo=g.toe_servo, tap_touchdown=g.tap_touchdown, toe_radius=r_toe,
-            servo_from=g.servo_from, servo_to=g.servo_to,
-            kp_toe=w_toe**2 - g.omega**2, kd_toe=2.0 * g.zeta * (w_toe - g.omega),
+            stance=float(table.stance), stride=float(table.stride),
+            kp=g.omega**2, kd=2.0 * g.zeta * g.omega, blend_time=float(g.blend_time),
+            f_on=float(g.f_on), f_off=float(g.f_off), min_flight=float(g.min_flight),
+            mu=float(g.mu), f_min=float(g.f_min),
+            cone_weight=1.0 / np.asarray(CONE_PRIORITY, dtype=float),
+            x_ref=np.asarray(g.x_ref, dtype=float), u_ff=np.asarray(g.u_ff, dtype=float),
+            k_event=np.ascontiguousarray(np.asarray(g.k_event, dtype=float)),
+            u_max=np.asarray(g.u_max, dtype=float), v_target=float(g.v_target),
         )
         self.reset()
 
-    def _reach_direction(self) -> tuple[Array, Array]:
-        """Output change (8,) that lowers the swing toe by 1 m at the landing pose (first
-        order), and the swing toe's height per unit change of each output (8,).
-
-        The reach is through the swing knee alone (Robot I knee angle, Robot II slide), or with
-        ``reach_leg`` the least-norm change of the swing leg's flight outputs (absolute leg
+    def _reach_direction(self) -> Array:
+        """Flight output change (8,) that lowers the swing toe by 1 m at the landing pose
+        (first order): the least-norm change of the swing leg's flight outputs (absolute leg
         angle, knee, ankle) that keeps the toe where it is horizontally."""
         q = self.table.q[-1:]
         m9 = np.vstack([self.model.joint_matrix[:1], self.outputs[FLIGHT]])  # q[2:] -> [toe, y]
         jac = self.model.point_jacobian("toe_w", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
-        return self._lowering(jac, [HIP_W, KNEE_W, ANKLE_W], KNEE_W)
-
-    def _lowering(self, jac: Array, cols: list[int], knee: int) -> tuple[Array, Array]:
-        """From a toe's (x, y) Jacobian (2, 8) in some output set: the output change (8,)
-        that lowers the toe by 1 m through the knee row ``knee`` alone, or with ``reach_leg``
-        the least-norm change of the rows ``cols`` that keeps the toe where it is
-        horizontally; and the toe's height per unit change of the rows ``cols`` (8,)."""
-        height = np.zeros(8)
-        height[cols] = jac[1, cols]
+        cols = [HIP_W, KNEE_W, ANKLE_W]
         out = np.zeros(8)
-        if not self.gains.reach_leg:
-            out[knee] = -1.0 / height[knee]
-        else:
-            out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
-        return out, height
+        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
+        return out
 
-    def _press_direction(self) -> tuple[Array, Array]:
-        """Relative-joint change (8,) that lowers the support toe by 1 m below the hip at the
-        touchdown pose (first order, torso angle held), and the toe's height per unit change of
-        each relative joint (8,). The change is the support knee's alone (Robot II's slide) or,
-        with ``reach_leg``, the least-norm change of ankle, knee and hip that keeps the toe
-        where it is horizontally, as for the swing leg's reach."""
-        q = self.table.q[:1]
-        m9 = np.vstack([self.outputs[STANCE][HIP_S], self.outputs[JOINTS]])  # torso, joints
-        jac = -self.model.point_jacobian("hip", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
-        return self._lowering(jac, [0, 1, HIP_S], 1)  # ankle_s, knee_s, hip_s
+    def _push_direction(self) -> Array:
+        """Stance output change (8,) that lengthens the support leg (toe to hip) by 1 m through
+        the support knee alone (Robot I's angle, Robot II's slide), first order, at the middle
+        of the push-off window."""
+        tab = self.table
+        k = int(round((0.5 * (1.0 + PUSH_FROM)) * tab.stance / tab.dtau))
+        q = tab.q[k]
+        m9 = np.vstack([self.model.joint_matrix[:1], self.outputs[STANCE]])
+        dq = np.linalg.inv(m9)[:, 1 + KNEE_S]  # q[2:] per unit knee output, toe angle held
+
+        def length(x: Array) -> float:
+            p, _, _ = self.model.point("hip", x[None])
+            return float(np.hypot(*(p[0] - x[:2])))
+
+        h = 1e-6
+        qa, qb = q.copy(), q.copy()
+        qa[2:] += h * dq
+        qb[2:] -= h * dq
+        slope = (length(qa) - length(qb)) / (2 * h)
+        out = np.zeros(8)
+        out[KNEE_S] = 1.0 / slope
+        return out
 
     def reset(self, support: int = 0, t: float = 0.0) -> None:
         """Start in stance on leg ``support`` (0 left, 1 right) at time ``t``."""
@@ -213,6 +218,34 @@ class RunningTracker:
     def correction(self) -> Array:
         """(8,) the current flight correction of the outputs."""
         return self.state.correction.copy()
+
+    @property
+    def event_inputs(self) -> Array:
+        """(N_U,) this stride's event inputs: swing-leg touchdown angle offset (rad, + forward)
+        and push-off extension of the stance leg (m)."""
+        return self.state.u.copy()
+
+    @property
+    def apex_state(self) -> Array:
+        """(N_X,) the event state at the last apex: forward COM speed (m/s), COM height above
+        the last support toe (m)."""
+        return self.state.x_apex.copy()
+
+    @property
+    def apexes(self) -> int:
+        """Apexes passed since the start."""
+        return int(self.state.si[_N_APEX])
+
+    @property
+    def ground_force(self) -> Array:
+        """(2,) N: the ground force on the support toe that this step's stance torques ask of
+        the floor (x forward, y up; zero in flight or unloaded)."""
+        return self.state.sf[[_F_T, _F_N]].copy()
+
+    @property
+    def cone_projections(self) -> int:
+        """Steps whose commanded accelerations were projected onto the friction cone."""
+        return int(self.state.si[_CONE])
 
     @property
     def reference_mj(self) -> Array:

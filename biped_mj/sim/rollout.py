@@ -30,6 +30,7 @@ from biped_mj.params import PARAMS, check_robot
 from biped_mj.robot.bridge import Bridge
 from biped_mj.robot.model import Biped
 from biped_mj.sim import loop as L
+from biped_mj.sim.eventgains import event_gains
 from biped_mj.sim.plant import FALL_SENSOR_PREFIX
 from biped_mj.sim.rules import Push, fall_reason, initial_state, instability, load_model
 from biped_mj.sim.scenario import PushSpec, Scenario
@@ -89,7 +90,13 @@ class ClosedLoop:
         self.table = StrideTable.from_trajectory(self.traj, self.model)
         m = self.m
         limits = m.actuator_ctrlrange[:, 1] / self.scenario.actuation.limit_scale  # nominal
-        self.ctl = (controller_factory or RunningTracker)(self.model, self.table, limits)
+        if controller_factory is None:  # the tracker with the event gains of this gait
+            gains = event_gains(robot, self.traj, type(self))
+
+            def controller_factory(model: Biped, table: StrideTable, lim: Array) -> Any:
+                return RunningTracker(model, table, lim, gains)
+
+        self.ctl = controller_factory(self.model, self.table, limits)
         self.grf_adr = np.array([int(m.sensor_adr[m.sensor(f"grf_{s}").id]) for s in "lr"],
                                 dtype=np.int64)
         fall = [i for i in range(m.nsensor) if m.sensor(i).name.startswith(FALL_SENSOR_PREFIX)]

@@ -1,0 +1,282 @@
+"""Stride-to-stride (event) gains of the tracker from the gait's own linearised return map.
+
+Event-based control of running in the manner of hybrid-zero-dynamics running (Chevallereau,
+Westervelt and Grizzle, "Asymptotically stable running for a five-link, four-actuator, planar
+bipedal robot", IJRR 24 (2005); Westervelt, Grizzle, Chevallereau, Choi and Morris, "Feedback
+Control of Dynamic Bipedal Robot Locomotion", CRC Press 2007, ch. 9-10: the within-stride
+outputs are driven to their references and a few parameters are updated once per stride from
+the Poincare section) with Raibert's inputs (foot placement, leg thrust: "Legged robots that
+balance", MIT Press 1986):
+
+- Section: the flight apex (the COM's vertical velocity turning down). Event state x = [forward
+  COM speed (m/s), COM height above the last support toe (m)]; the vertical velocity there is
+  zero by definition.
+- Inputs u = [swing-leg touchdown angle offset (rad, + forward), push-off extension of the next
+  stance leg (m of toe-to-hip length at lift-off)] (``controllers.kernels``).
+- The closed loop's apex-to-apex map P(x, u) is finite-differenced (central differences, one
+  stride each, from a snapshot of the whole closed loop at an apex) at the operating point:
+  A = dP/dx, B = dP/du. With the speed integral z_{k+1} = z_k + (v_{k+1} - v*) the augmented
+  map is [[A, 0], [C A, 1]], [[B], [C B]] (C picks the speed), and K solves the discrete LQR
+  (``scipy.linalg.solve_discrete_are``) with Bryson's weights: Q = diag(1 / x_max^2), R =
+  diag(1 / u_max^2) from the stated acceptable excursions (``SPEED_TOL`` etc.).
+- Operating point: first linearised at the first apex of a run from the reference's
+  mid-stance; then the closed loop with that K is run to a steady cycle, whose apex state and
+  inputs become ``x_ref`` (height) and ``u_ff``, and the map is linearised again there.
+
+The result depends only on the gait (and the code): it is cached as JSON in the user cache
+directory (``$BIPED_MJ_CACHE``, else ``$XDG_CACHE_HOME/biped_mj``, else ``~/.cache/biped_mj``)
+keyed on the gait's SHA-256 and the controller's sources.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from biped_mj import io
+from biped_mj.gait.spec import gait_sha256
+from biped_mj.gait.trajectory import GaitTrajectory
+from controllers.gains import TrackerGains, derive_gains
+from controllers.kernels import N_U, N_X
+from controllers.tracker import RunningTracker
+
+Array = NDArray[np.float64]
+LoopClass = Callable[..., Any]  # ``rollout.ClosedLoop`` (robot, gait, controller_factory)
+
+SPEED_TOL = 0.03  # acceptable forward speed excursion, fraction of the gait's speed
+HEIGHT_TOL_M = 0.01  # m, acceptable apex height excursion
+INTEGRAL_STRIDES = 4.0  # the speed integral's excursion: SPEED_TOL over this many strides
+PLACE_MAX_RAD = 0.1  # rad, acceptable touchdown-angle offset (Bryson) and its bound x 1.5
+PUSH_MAX_M = 0.02  # m, acceptable push-off extension (Bryson) and its bound x 1.5
+U_BOUND_FACTOR = 1.5  # event inputs are clipped at this many acceptable excursions
+FD_STEP_X = (0.02, 0.003)  # central-difference steps of the apex state: m/s, m
+FD_STEP_U = (0.01, 0.002)  # of the inputs: rad, m
+SETTLE_STRIDES = 20  # strides of the closed loop to reach its steady cycle (operating point)
+AVERAGE_STRIDES = 6  # the last apexes averaged for the operating point
+MAX_STEPS_PER_APEX = 3000  # physics steps without an apex that make the procedure give up
+_SOURCES = ("controllers/kernels.py", "controllers/fastpath.py", "controllers/tracker.py",
+            "controllers/gains.py", "biped_mj/sim/eventgains.py", "biped_mj/sim/loop.py")
+CACHE_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """The directory of cached event gains."""
+    env = os.environ.get("BIPED_MJ_CACHE")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "biped_mj"
+
+
+def _code_digest() -> str:
+    root = Path(__file__).resolve().parents[2]
+    h = hashlib.sha256()
+    for rel in _SOURCES:
+        h.update((root / rel).read_bytes())
+    return h.hexdigest()[:16]
+
+
+class _Probe:
+    """A closed loop that can be snapshotted at an apex and stepped to the next one."""
+
+    def __init__(self, robot: str, traj: GaitTrajectory, gains: TrackerGains,
+                 loop_class: LoopClass) -> None:
+        def factory(model: Any, table: Any, limits: Array) -> RunningTracker:
+            return RunningTracker(model, table, limits, gains)
+
+        self.loop = loop_class(robot, traj, factory)
+        self.loop.start(None)
+        self.spec = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def to_apex(self) -> bool:
+        """Step to the next apex; False on a fall or no apex in ``MAX_STEPS_PER_APEX``."""
+        ctl = self.loop.ctl
+        n0 = ctl.apexes
+        for _ in range(MAX_STEPS_PER_APEX):
+            if not self.loop.step():
+                return False
+            if ctl.apexes > n0:
+                return True
+        return False
+
+    def snapshot(self) -> tuple[Any, ...]:
+        lp = self.loop
+        size = mujoco.mj_stateSize(lp.m, self.spec)
+        phys = np.empty(size)
+        mujoco.mj_getState(lp.m, lp.d, phys, self.spec)
+        return (phys, [a.copy() for a in lp.ctl.state], lp.vi.copy(), lp.vf.copy(),
+                [a.copy() for a in lp.sn])
+
+    def restore(self, snap: tuple[Any, ...]) -> None:
+        lp = self.loop
+        phys, st, vi, vf, sn = snap
+        mujoco.mj_setState(lp.m, lp.d, phys, self.spec)
+        mujoco.mj_forward(lp.m, lp.d)
+        for a, b in zip(lp.ctl.state, st, strict=True):
+            a[...] = b
+        lp.vi[:], lp.vf[:] = vi, vf
+        for a, b in zip(lp.sn, sn, strict=True):
+            a[...] = b
+
+    def apex_map(self, snap: tuple[Any, ...], dx: Array, u: Array) -> Array | None:
+        """The next apex state from the snapshot's apex shifted by ``dx`` (N_X,: m/s of
+        forward speed, m of height, applied to the whole robot) with this stride's inputs
+        ``u`` (N_U,); None on a fall."""
+        self.restore(snap)
+        d = self.loop.d
+        d.qvel[0] += dx[0]
+        d.qpos[1] += dx[1]
+        mujoco.mj_forward(self.loop.m, d)
+        self.loop.ctl.state.u[:] = u
+        if not self.to_apex():
+            return None
+        return self.loop.ctl.apex_state
+
+
+def linearise(probe: _Probe) -> tuple[Array, Array, Array, Array]:
+    """A (N_X, N_X), B (N_X, N_U) of the apex map at the probe's current apex (snapshot) and
+    inputs, and that apex's state and inputs."""
+    snap = probe.snapshot()
+    x0, u0 = probe.loop.ctl.apex_state, probe.loop.ctl.event_inputs
+    a, b = np.zeros((N_X, N_X)), np.zeros((N_X, N_U))
+    for j in range(N_X):
+        e = np.zeros(N_X)
+        e[j] = FD_STEP_X[j]
+        hi, lo = probe.apex_map(snap, e, u0), probe.apex_map(snap, -e, u0)
+        if hi is None or lo is None:
+            raise RuntimeError(f"event gains: a fall while differencing apex state {j}")
+        a[:, j] = (hi - lo) / (2 * FD_STEP_X[j])
+    for j in range(N_U):
+        e = np.zeros(N_U)
+        e[j] = FD_STEP_U[j]
+        hi, lo = probe.apex_map(snap, np.zeros(N_X), u0 + e), probe.apex_map(
+            snap, np.zeros(N_X), u0 - e)
+        if hi is None or lo is None:
+            raise RuntimeError(f"event gains: a fall while differencing input {j}")
+        b[:, j] = (hi - lo) / (2 * FD_STEP_U[j])
+    probe.restore(snap)
+    return a, b, x0, u0
+
+
+def lqr_gain(a: Array, b: Array, speed: float) -> Array:
+    """K (N_U, N_X + 1) on [x - x*, z] from the apex map (A, B) with the speed integral, by the
+    discrete algebraic Riccati equation with Bryson's weights."""
+    n = a.shape[0]
+    c = np.zeros((1, n))
+    c[0, 0] = 1.0
+    aa = np.block([[a, np.zeros((n, 1))], [c @ a, np.ones((1, 1))]])
+    ba = np.vstack([b, c @ b])
+    v_tol = SPEED_TOL * speed
+    q = np.diag(1.0 / np.array([v_tol, HEIGHT_TOL_M, v_tol * INTEGRAL_STRIDES]) ** 2)
+    r = np.diag(1.0 / np.array([PLACE_MAX_RAD, PUSH_MAX_M]) ** 2)
+    p = scipy.linalg.solve_discrete_are(aa, ba, q, r)
+    return np.linalg.solve(r + ba.T @ p @ ba, ba.T @ p @ aa)
+
+
+def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
+                        ) -> dict[str, Any]:
+    """The event gains of ``traj`` on ``robot`` (the procedure of the module docstring, on
+    closed loops of ``loop_class``: ``biped_mj.sim.rollout.ClosedLoop``) as a
+    JSON-able record: ``k_event``, ``x_ref``, ``u_ff``, ``u_max``, the maps and the closed
+    loop's eigenvalues at each pass."""
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.model import Biped
+
+    model = Biped(robot)
+    table = StrideTable.from_trajectory(traj, model)
+    k_lo = int(round(table.stance / table.dtau))
+    _, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
+    speed = float(cv[0, 0])
+    base = derive_gains(table.stance, table.stride - table.stance,
+                        model.total_mass * model.params.g, speed)
+    u_max = (U_BOUND_FACTOR * PLACE_MAX_RAD, U_BOUND_FACTOR * PUSH_MAX_M)
+    record: dict[str, Any] = {"passes": []}
+    # pass 1: at the first apex, no event feedback
+    gains = TrackerGains(**{**base.__dict__, "u_max": u_max})
+    probe = _Probe(robot, traj, gains, loop_class)
+    if not probe.to_apex():
+        raise RuntimeError("event gains: no first apex")
+    a, b, x0, u0 = linearise(probe)
+    k = lqr_gain(a, b, base.v_target)
+    record["passes"].append(_pass_record(a, b, k, x0, u0))
+    x_ref, u_ff = np.array([base.v_target, x0[1]]), u0
+    # pass 2: the closed loop with that gain to its steady cycle, linearised there
+    for _ in range(2):
+        gains = TrackerGains(**{**base.__dict__, "u_max": u_max, "k_event": _tup(k),
+                                "x_ref": tuple(x_ref), "u_ff": tuple(u_ff)})
+        probe = _Probe(robot, traj, gains, loop_class)
+        xs, us = [], []
+        for _ in range(SETTLE_STRIDES):
+            if not probe.to_apex():
+                raise RuntimeError("event gains: the closed loop fell while settling")
+            xs.append(probe.loop.ctl.apex_state)
+            us.append(probe.loop.ctl.event_inputs)
+        x_op = np.mean(xs[-AVERAGE_STRIDES:], axis=0)
+        u_op = np.mean(us[-AVERAGE_STRIDES:], axis=0)
+        # linearise at the steady apex with the inputs held at their steady values
+        probe.loop.ctl.state.u[:] = u_op
+        a, b, _, _ = linearise(probe)
+        k = lqr_gain(a, b, base.v_target)
+        x_ref, u_ff = np.array([base.v_target, x_op[1]]), u_op
+        record["passes"].append(_pass_record(a, b, k, x_op, u_op))
+    record.update(k_event=_tup(k), x_ref=list(map(float, x_ref)),
+                  u_ff=list(map(float, u_ff)), u_max=list(u_max), speed_ref_liftoff=speed)
+    return record
+
+
+def _tup(k: Array) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(float(x) for x in row) for row in k)
+
+
+def _pass_record(a: Array, b: Array, k: Array, x: Array, u: Array) -> dict[str, Any]:
+    n = a.shape[0]
+    c = np.zeros((1, n))
+    c[0, 0] = 1.0
+    aa = np.block([[a, np.zeros((n, 1))], [c @ a, np.ones((1, 1))]])
+    ba = np.vstack([b, c @ b])
+    eig_open = np.linalg.eigvals(a)
+    eig_closed = np.linalg.eigvals(aa - ba @ k)
+    return {"A": a.tolist(), "B": b.tolist(), "K": k.tolist(), "x": x.tolist(),
+            "u": u.tolist(), "eig_open_abs": sorted(np.abs(eig_open).tolist()),
+            "eig_closed_abs": sorted(np.abs(eig_closed).tolist())}
+
+
+def event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
+                use_cache: bool = True) -> TrackerGains:
+    """The tracker's gains for ``traj`` on ``robot``: ``derive_gains`` plus the event gains of
+    ``compute_event_gains``, from the cache when it holds this gait and code."""
+    key = f"{robot}-{gait_sha256(traj.spec)[:32]}-{_code_digest()}-v{CACHE_VERSION}"
+    path = cache_dir() / "event_gains" / f"{key}.json"
+    rec = None
+    if use_cache and path.is_file():
+        try:
+            rec = json.loads(path.read_text())
+        except (OSError, ValueError):
+            rec = None
+    if rec is None:
+        rec = compute_event_gains(robot, traj, loop_class)
+        if use_cache:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                io.write_json(path, rec)
+            except OSError:
+                pass  # a read-only cache: computed again next time
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.model import Biped
+
+    model = Biped(robot)
+    table = StrideTable.from_trajectory(traj, model)
+    base = derive_gains(table.stance, table.stride - table.stance,
+                        model.total_mass * model.params.g, float(rec["speed_ref_liftoff"]))
+    return TrackerGains(**{**base.__dict__, "k_event": _tup(np.asarray(rec["k_event"])),
+                           "x_ref": tuple(rec["x_ref"]), "u_ff": tuple(rec["u_ff"]),
+                           "u_max": tuple(rec["u_max"])})
