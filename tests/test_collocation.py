@@ -68,24 +68,36 @@ def test_slaving_and_swap(robot):
 
 
 # ----------------------------------------------------------------- the shipped gaits, checked
-# independently: the file through the spline + inverse-kinematics pipeline, the dynamics from
-# the sympy Lagrangian of tests/paper_reference.py on a 0.25 ms grid. Tolerances (stated):
-# outside +-2 ms of touchdown (the rigid impact's velocity jump, which C2 splines cannot carry;
-# the graded breakpoints confine their ringing to < 2 ms) toe moment <= 10 N m, flight force
-# <= 30 N and moment <= 40 N m (measured 6.0 / 4.7 N m, 17.6 / 20.3 N, 6.6 / 28.8 N m for
-# I / II: the Hermite-Simpson motion between collocation points, not round-off), F_n >= -0.2 %
-# body weight, |F_t| <= 0.55 F_n where F_n > 1 % body weight, periodic with the legs swapped to
-# 1e-9, the landing toe's velocity extrapolated to touchdown within 0.05 m/s of (0, -U), the
-# lifted toe >= 1 cm 30 ms after lift-off.
-@pytest.fixture(scope="module", params=ROBOTS)
-def shipped(request):
+# independently: the file (gait format version 2: each stride splined on its own, the impact's
+# velocity jump at touchdown) through the spline + inverse-kinematics pipeline, the dynamics
+# from the sympy Lagrangian of tests/paper_reference.py. Two grids, because the residuals have
+# two sources (measured on collocated_i / collocated_ii):
+# - at the collocation points, where the solver meets the equations of motion (to its tolerance,
+#   1e-6 scaled: 1e-4 N m), the file's cubic splines through 1 ms breakpoints are all that is
+#   left: toe moment 0.69 / 0.17 N m, flight force 0.23 / 0.19 N, flight moment 0.05 / 0.23 N m
+#   (tested at <= 1.5 N m, 0.5 N, 0.5 N m: well below the sizes between the points, so a file
+#   that no longer reproduced the solver's motion fails);
+# - on a 0.25 ms grid, between the collocation points, the Hermite-Simpson motion itself (its
+#   quadratic accelerations are not the dynamics' exact ones, an O(h^3) error of the 14 + 10
+#   intervals): toe moment 4.9 / 4.7 N m (1.9 / 1.7 % of the 253 / 272 N m peak joint torques),
+#   flight force 36 / 20 N (5 % / 2 % of body weight, just after lift-off), flight moment
+#   3.2 / 28.7 N m (tested at <= 8 N m, 55 N, 45 N m: the measured values with a margin of 1.5
+#   for a re-solve's local-minimum changes; tightening them needs more intervals, the residual
+#   falling as h^3, docs/design.md, section 4).
+# Both sides of the impact: the landing toe's velocity just before touchdown is the designed
+# (0, -U) (to the solver's constraint tolerance plus the splines' end error, measured 2.4e-5
+# m/s), the new support toe is at rest after it (measured 4e-6 m/s), and the body's linear
+# momentum jumps by the impulse the file records (0.83 / 1.56 N s; measured within 5e-4 N s:
+# the 1 ms splines' end slopes; tested at 2e-3 N s).
+POINT_TOE_NM, POINT_FLIGHT_N, POINT_FLIGHT_NM = 1.5, 0.5, 0.5
+FINE_TOE_NM, FINE_FLIGHT_N, FINE_FLIGHT_NM = 8.0, 55.0, 45.0
+TOUCHDOWN_VEL_TOL = 1e-3  # m/s
+IMPULSE_TOL = 2e-3  # N s
+
+
+def _residuals(robot: str, traj, t: np.ndarray):
     import paper_reference as ref
 
-    from biped_mj.gait.trajectory import load_trajectory
-
-    robot = request.param
-    traj = load_trajectory("collocated", robot)
-    t = np.arange(0.0, traj.cycle_s, 2.5e-4)
     s = traj.sample(t)
     gf = np.vstack([
         ref.generalized_forces(robot, s.q[i:i + 500], s.qd[i:i + 500], s.qdd[i:i + 500],
@@ -93,39 +105,90 @@ def shipped(request):
         for i in range(0, len(t), 500)
     ])
     _, toe = ref.joint_torques(robot, gf[:, 2:])
-    local = np.mod(t, traj.stride_s)
-    away = (local > 2e-3) & (local < traj.stride_s - 2e-3)
-    return robot, traj, s, gf, toe, away
+    return s, gf, toe
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def shipped(request):
+    from biped_mj.gait.collocation import point_times
+    from biped_mj.gait.trajectory import load_trajectory
+
+    robot = request.param
+    traj = load_trajectory("collocated", robot)
+    spec = traj.spec
+    c = spec.extra["collocation"]
+    tp, _, _ = point_times(spec.stance_s, spec.flight_s, c["n_stance"], c["n_flight"])
+    tp = np.r_[tp[:-1], tp[:-1] + spec.stride_s]  # both strides (a touchdown: the next's)
+    fine = np.arange(0.0, traj.cycle_s, 2.5e-4) + 1.25e-4
+    return robot, traj, _residuals(robot, traj, tp), _residuals(robot, traj, fine)
 
 
 def test_shipped_collocated_gait_dynamics(shipped):
-    robot, traj, s, gf, toe, away = shipped
-    st, fl = (s.phase == 0) & away, (s.phase == 1) & away
-    assert np.abs(toe[st]).max() <= 10.0
-    assert np.abs(gf[fl, :2]).max() <= 30.0
-    assert np.abs(toe[fl]).max() <= 40.0
+    robot, traj, points, fine = shipped
+    assert traj.spec.version == 2
+    for (s, gf, toe), lim in ((points, (POINT_TOE_NM, POINT_FLIGHT_N, POINT_FLIGHT_NM)),
+                              (fine, (FINE_TOE_NM, FINE_FLIGHT_N, FINE_FLIGHT_NM))):
+        st, fl = s.phase == 0, s.phase == 1
+        assert np.abs(toe[st]).max() <= lim[0]
+        assert np.abs(gf[fl, :2]).max() <= lim[1]
+        assert np.abs(toe[fl]).max() <= lim[2]
+    s, gf, _ = fine
+    st = s.phase == 0
     weight = Biped(robot).total_mass * PARAMS.g
     fn, ft = gf[st, 1], gf[st, 0]
     assert fn.min() >= -2e-3 * weight
     loaded = fn > 0.01 * weight
     assert np.all(np.abs(ft[loaded]) <= 0.55 * fn[loaded])
+    # the solver's peak normal force, found again in the file (the impact is an impulse, not
+    # a force: no spike at touchdown)
+    peak = traj.spec.extra["cost"]["peak_Fn_bw"]
+    assert fn.max() / weight == pytest.approx(peak, rel=0.01)
     assert traj.spec.extra["method"].startswith("collocation")
     lam_t, lam_n = traj.spec.extra["touchdown"]["impulse_Ns"]
     assert lam_n > 0 and abs(lam_t) <= 0.5 * lam_n + 1e-6  # on the cone edge: solver tol
 
 
-def test_shipped_collocated_gait_events(shipped):
+def test_shipped_collocated_gait_periodic_with_legs_swapped(shipped):
+    """The second stride is the first with the legs swapped (leg A's channels in stride 2 are
+    leg B's in stride 1, one stride length ahead): the same paper coordinates, rates and
+    accelerations at the same time into each stride, touchdown included."""
+    _, traj, *_ = shipped
+    big_t = traj.stride_s
+    tt = np.r_[0.0, np.linspace(0.001, big_t - 0.001, 9)]
+    a, b = traj.sample(tt), traj.sample(tt + big_t)
+    np.testing.assert_array_equal(b.support, 1 - a.support)
+    for x, y in ((a.q, b.q), (a.qd, b.qd), (a.qdd, b.qdd)):
+        np.testing.assert_allclose(y[:, 2:], x[:, 2:], atol=1e-7 * max(1.0, np.abs(x).max()))
+    np.testing.assert_allclose(b.q[:, 0] - a.q[:, 0], traj.spec.speed_mps * big_t, atol=1e-9)
+    np.testing.assert_allclose(b.q[:, 1], a.q[:, 1], atol=1e-9)
+
+
+def test_shipped_collocated_gait_touchdown(shipped):
+    """Both sides of the impact at each touchdown of the cycle: before it the landing toe
+    moves at the designed (0, -U), after it the new support toe is at rest, and the body's
+    linear momentum has jumped by the recorded impulse (the impulse acts at the toe only)."""
+    import paper_reference as ref
+
     robot, traj, *_ = shipped
     model, spec = Biped(robot), traj.spec
-    big_t = traj.stride_s
-    tt = np.linspace(0.01, big_t - 0.01, 7)
-    a, b = traj.sample(tt), traj.sample(tt + big_t)
-    np.testing.assert_allclose(b.q[:, 2:], a.q[:, 2:], atol=1e-9)
-    np.testing.assert_allclose(b.qd[:, 2:], a.qd[:, 2:], atol=1e-9)
     u = spec.extra["collocation"]["touchdown_speed"]
-    e = traj.sample(big_t - np.array([4e-3, 8e-3]))
-    _, v, _ = model.point("toe_w", e.q, e.qd)
-    np.testing.assert_allclose(2 * v[0] - v[1], [0.0, -u], atol=0.05)
+    lam = np.array(spec.extra["touchdown"]["impulse_Ns"])
+
+    def momentum(q, qd):  # N s, sum m_i v_i of the sympy model's link COMs
+        eps = 1e-6
+        v = (ref.coms(robot, q + eps * qd) - ref.coms(robot, q - eps * qd)) / (2 * eps)
+        return np.einsum("i,nix->nx", model.masses, v)
+
+    for td in (spec.stride_s, spec.cycle_s):
+        t = np.array([td])
+        before, after = traj.sample(t, before=True), traj.sample(t)
+        assert before.phase[0] == 1 and after.phase[0] == 0
+        _, v, _ = model.point("toe_w", before.q, before.qd)
+        np.testing.assert_allclose(v[0], [0.0, -u], atol=TOUCHDOWN_VEL_TOL)
+        _, v_toe, _ = traj.support_toe(t)
+        np.testing.assert_allclose(v_toe[0], [0.0, 0.0], atol=TOUCHDOWN_VEL_TOL)
+        jump = momentum(after.q, after.qd) - momentum(before.q, before.qd)
+        np.testing.assert_allclose(jump[0], lam, atol=IMPULSE_TOL)
     lift = traj.sample(np.array([spec.stance_s + 0.03]))
     assert lift.q[0, 1] >= 0.0099
 
@@ -182,24 +245,64 @@ def test_family_continues_from_the_neighbour(coarse_family):
     assert strides[2.25].speed == 2.25
 
 
+def _interpolant_e_abs(stride, t: np.ndarray, w: np.ndarray) -> float:
+    """J, E_abs of the solver's own motion (``Stride.sample``, the Hermite-Simpson
+    interpolant) by the analytic model, on the samples ``t`` (s, in [0, T)) with weights ``w``
+    (s): the quantity the gait file's analysis should find again."""
+    from biped_mj.gait.casadi_model import CasadiBiped
+
+    cm, model = CasadiBiped(stride.robot), Biped(stride.robot)
+    q, v, a = (x @ cm.Z.T for x in stride.sample(t))
+    stance = t < stride.stance
+    gen = np.empty((len(t), 11))
+    for name, m in (("stance", stance), ("flight", ~stance)):
+        gen[m] = model.generalized_forces(q[m], v[m], a[m], name)
+    tau, _ = model.joint_torques(gen[:, 2:])
+    omega = v[:, 2:] @ model.joint_matrix[1:].T
+    return float((np.abs(tau * omega).sum(axis=1) * w).sum())
+
+
 def test_family_gait_file_small_and_energy_reproduced(coarse_family, tmp_path):
-    """A family file (3 ms breakpoints away from touchdown, values rounded to 1e-7) stays
-    small, and `analyze` finds the optimiser's E_abs within 10 % (not 2 %: see below)."""
-    from biped_mj.analysis.inverse_dynamics import analyze
+    """A family file (3 ms breakpoints, values rounded to 1e-9, format version 2) stays small,
+    and `analyze` finds the E_abs of the solver's motion again: within 0.3 % of the
+    Hermite-Simpson interpolant's on the same samples (the splines and the rounding). The
+    solver's own figure, Simpson's rule on the collocation points, is lower (here, 8 + 6
+    intervals, 72.7 J against the motion's 89.3 J: its torques between the points are the
+    quadratic interpolants of its decision variables, not the inverse dynamics of its motion;
+    on the default 14 + 10 intervals the gap is a few %, ``test_shipped_energy``)."""
+    from biped_mj.analysis.inverse_dynamics import analyze, sample_times, sample_weights
     from biped_mj.app.commands import FAMILY_DECIMALS, FAMILY_STEP_S
     from biped_mj.gait.collocation import to_gait_spec
     from biped_mj.gait.spec import save_gait
+    from biped_mj.gait.trajectory import GaitTrajectory
 
     _, _, strides = coarse_family
     st = strides[2.0]
-    path = save_gait(to_gait_spec(st, step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS),
-                     tmp_path / "g.json")
-    assert path.stat().st_size < 150_000
+    spec = to_gait_spec(st, step=FAMILY_STEP_S, decimals=FAMILY_DECIMALS)
+    path = save_gait(spec, tmp_path / "g.json")
+    assert path.stat().st_size < 120_000
     summary = analyze("II", str(path))[1]
-    # measured: +7 % on this coarse grid, +3 % on the default one (14 + 10 intervals), at
-    # analyze's 1000 samples a stride; the excess grows with finer sampling (the splines
-    # through the touchdown's velocity jump), so it is a bound on the file, not a convergence
-    assert summary["energy_abs_J_per_stride"] == pytest.approx(st.e_abs, rel=0.10)
+    e_file = summary["energy_abs_J_per_stride"]
+    traj = GaitTrajectory(spec, "II")
+    t = sample_times(traj, 1000, strides=1)
+    e_motion = _interpolant_e_abs(st, t, sample_weights(traj, t))
+    assert e_file == pytest.approx(e_motion, rel=3e-3)
+    assert e_file > st.e_abs
+
+
+def test_shipped_energy(shipped):
+    """`analyze` on the shipped collocated gait (14 + 10 intervals) against the solver's
+    E_abs (Simpson's rule on the collocation points): measured +0.6 % (I), +1.7 % (II); the
+    gap is the quadrature between the points, so it is one-sided and small at this grid
+    (tested within [0, 4 %])."""
+    from biped_mj.analysis.inverse_dynamics import analyze
+
+    robot, traj, *_ = shipped
+    summary = analyze(robot, traj)[1]
+    e_solver = traj.spec.extra["cost"]["E_abs_J"]
+    assert 1.0 <= summary["energy_abs_J_per_stride"] / e_solver <= 1.04
+    assert summary["touchdown_impulse_Ns"] == traj.spec.extra["touchdown"]["impulse_Ns"]
+    assert summary["gait_format_version"] == 2
 
 
 def test_parse_speeds():
@@ -227,3 +330,82 @@ def test_bench_collocation_row_skipped_when_quick():
 
     assert bench_collocation in BENCHMARKS
     assert bench_collocation(True) == []
+
+
+# ------------------------------------------------------- gait file version 2, built-in family
+def _collocated_json(robot: str = "I") -> dict:
+    import json
+
+    from biped_mj.gait.spec import gait_path
+
+    return json.loads(gait_path("collocated", robot).read_text())
+
+
+def test_version_2_keeps_the_impact_version_1_smooths_it():
+    """Version 2 splines each stride on its own: the joint rates jump at touchdown by what
+    the rigid impact gives; the same breakpoints read as version 1 (one periodic spline)
+    run smoothly through it."""
+    from dataclasses import replace
+
+    from biped_mj.gait.spec import spec_from_json
+    from biped_mj.gait.trajectory import GaitTrajectory
+
+    spec = spec_from_json(_collocated_json("I"))
+    t = np.array([spec.stride_s])  # leg B (ankle_6) lands
+    v2 = GaitTrajectory(spec, "I")
+    jump = v2.channel("ankle_6", t)[1] - v2.channel("ankle_6", t, before=True)[1]
+    # the landing ankle's velocity jumps as its toe stops (measured 0.41 m/s)
+    assert np.hypot(*jump[0]) > 0.3
+    v1 = GaitTrajectory(replace(spec, version=1), "I", check=False)
+    smooth = v1.channel("ankle_6", t)[1] - v1.channel("ankle_6", t, before=True)[1]
+    np.testing.assert_array_equal(smooth, 0.0)
+    np.testing.assert_array_equal(v1.sample(t).q[0, 2:], v2.sample(t).q[0, 2:])
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: [d["channels"]["torso"][k].pop(
+        int(np.argmin(np.abs(np.array(d["channels"]["torso"]["t_s"])
+                             - (d["stance_s"] + d["flight_s"]))))) for k in ("t_s", "q_rad")],
+     "no breakpoint at the touchdown"),
+    (lambda d: [d["channels"]["hip"][k].pop(0) for k in ("t_s", "x_m", "y_m")],
+     "a breakpoint at the touchdown t = 0"),
+    (lambda d: d.update(speed_mps=d["speed_mps"] + 1e-3), "disagrees with the breakpoints"),
+])
+def test_version_2_checks(edit, message):
+    from biped_mj.gait.spec import spec_from_json
+
+    d = _collocated_json("II")
+    edit(d)
+    with pytest.raises(ValueError, match=message):
+        spec_from_json(d)
+
+
+def test_builtin_family_by_name():
+    """13 speeds per robot, loadable as collocated@V; a name off the grid is a one-line error
+    listing the valid names; the files together stay small for the wheel."""
+    from biped_mj.gait.spec import FAMILY_SPEEDS, family_name, gait_path
+    from biped_mj.gait.trajectory import load_trajectory
+
+    assert [family_name(v) for v in FAMILY_SPEEDS[:2]] == ["collocated@1.50", "collocated@1.75"]
+    total = 0
+    for robot in ROBOTS:
+        for v in FAMILY_SPEEDS:
+            path = gait_path(family_name(v), robot)
+            assert path.is_file(), path
+            total += path.stat().st_size
+    assert total < 26 * 100_000
+    traj = load_trajectory("collocated@3.25", "II")
+    assert traj.spec.version == 2 and traj.spec.speed_mps == 3.25
+    assert traj.spec.robot == "II"
+    for bad in ("collocated@2.6", "collocated@fast"):
+        with pytest.raises(ValueError, match=r"collocated@V \(V = 1.50, 1.75") as e:
+            load_trajectory(bad, "I")
+        assert "\n" not in str(e.value)
+
+
+def test_cli_gait_help_names_the_builtin_family():
+    from biped_mj.app.cli import GAIT_NAMES
+    from biped_mj.gait.spec import FAMILY_SPEEDS
+
+    assert "collocated@V" in GAIT_NAMES
+    assert f"{FAMILY_SPEEDS[0]:.2f}" in GAIT_NAMES and f"{FAMILY_SPEEDS[-1]:.2f}" in GAIT_NAMES

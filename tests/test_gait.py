@@ -215,7 +215,8 @@ def _bad(paper_json: dict, edit) -> dict:
 
 BAD_GAITS = {
     "format": (lambda d: d.update(format="other"), "format"),
-    "version": (lambda d: d.update(version=2), "version"),
+    "version": (lambda d: d.update(version=3), "version 3 is not supported; allowed: 1, 2"),
+    "v2_without_breaks": (lambda d: d.update(version=2), "breakpoint at the touchdown"),
     "missing_field": (lambda d: d.pop("stance_s"), "missing field 'stance_s'"),
     "missing_channel": (lambda d: d["channels"].pop("torso"), "missing channel 'torso'"),
     "missing_key": (lambda d: d["channels"]["hip"].pop("y_m"), "missing field 'y_m'"),

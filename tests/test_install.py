@@ -129,7 +129,8 @@ def test_wheel_installs_and_runs_without_the_source_tree(tmp_path: Path) -> None
           str(src)], tmp_path, PIP_TIMEOUT)
     (wheel,) = wheels.glob("biped_mj-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    for gait in ("paper", "consistent_i", "consistent_ii"):  # package data
+    for gait in ("paper", "consistent_i", "consistent_ii", "collocated_i", "collocated_ii",
+                 "family_i_1.50", "family_ii_4.50"):  # package data
         assert f"biped_mj/gait/builtin/{gait}.json" in names
     assert "controllers/tracker.py" in names
     assert "biped_mj/scenarios/baseline.json" in names  # the baseline sweep suite

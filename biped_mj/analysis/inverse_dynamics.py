@@ -206,6 +206,13 @@ def _summary(
     for key in ("cost", "bounds", "weights"):
         if key in spec.extra:
             summary[f"gait_{key}"] = spec.extra[key]
+    # the touchdown's impact, as the gait file records it (version 2 carries its velocity
+    # jump): an impulse [tangential, normal] in N s on the landing toe, not a force, so not in
+    # ngrf_peak_N (the samples are the stance's, which the impulse precedes)
+    impact = spec.extra.get("touchdown", {})
+    summary["touchdown_impulse_Ns"] = (impact.get("impulse_Ns")
+                                       if isinstance(impact, dict) else None)
+    summary["gait_format_version"] = spec.version
     return summary
 
 

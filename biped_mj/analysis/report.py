@@ -270,6 +270,11 @@ def _consistent_section(
     return "\n".join(lines), found
 
 
+def _norm(v: list[float] | None) -> float | None:
+    """The length of a vector (an impulse [t, n], N s), None for none."""
+    return None if v is None else float(np.hypot(*v))
+
+
 def _collocated_section(analyses: Analyses | None = None) -> tuple[str, dict[str, dict]]:
     """The paper's energy comparison on each robot's energy-optimal gait at 2 m/s and the
     paper's timing: the shipped collocated gaits (``gait_path("collocated", r)``), analysed
@@ -326,6 +331,9 @@ def _collocated_section(analyses: Analyses | None = None) -> tuple[str, dict[str
                 ("peak F_n (body weights)", _f(i["ngrf_peak_body_weights"], 2),
                  _f(ii["ngrf_peak_body_weights"], 2),
                  f"{i['ngrf_peak_N'] / ii['ngrf_peak_N']:.2f}", "nearly 4 (N)"),
+                ("touchdown impulse |Lambda| (N s; the impact, not a force)",
+                 _f(_norm(i.get("touchdown_impulse_Ns")), 2),
+                 _f(_norm(ii.get("touchdown_impulse_Ns")), 2), "", ""),
                 ("max abs toe moment (N m; 0 by design)", _f(i["toe_moment_max_Nm"], 1),
                  _f(ii["toe_moment_max_Nm"], 1), "", ""),
             ] + [
@@ -344,8 +352,12 @@ def _collocated_section(analyses: Analyses | None = None) -> tuple[str, dict[str
            if 1.0 < ratio < PAPER["energy_ratio"] else
            "The order of the paper's claim is kept." if ratio > 1.0 else
            "The paper's order is reversed on the optimal gaits.")
-        + " Toe moments are from the splined gait file (the optimiser's motion between "
-        "collocation points, resplined; 0 at the collocation points).",
+        + " The gait files (format version 2) spline each stride on its own, so the "
+        "touchdown's velocity jump is kept and the impact appears as the recorded impulse, "
+        "not as a force. Toe moments are from the splined file: the optimiser's "
+        "Hermite-Simpson motion between collocation points (below 1 N m at the points, a few "
+        "N m between them, falling with more intervals). The optimiser's E_abs is Simpson's "
+        "rule on its collocation points; the analysis integrates the same motion finely.",
     ]
     return "\n".join(lines), found
 

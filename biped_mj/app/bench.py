@@ -375,9 +375,18 @@ def collocation_timing(robot: str) -> dict[str, float | int | str | bool]:
         sh = opt.optimize_gait(robot, x0, max_iter=n, bounds=opt.ROBOT_BOUNDS[robot],
                                progress=False)
     return {"collocation_s": col.seconds, "collocation_iter": col.iterations,
+            "collocation_profile": dict(col.profile),
             "collocation_ok": col.success, "e_abs": col.e_abs, "shooting_s": sh.seconds,
             "shooting_iter": sh.iterations, "shooting_method": opt.ROBOT_METHOD[robot],
             "shooting_capped": n < full, "shooting_full": full}
+
+
+def _profile(p: dict[str, float]) -> str:
+    """Where a collocation solve's time went (``collocation.Stride.profile``), one phrase."""
+    return (f"problem {p.get('build_s', 0.0):.1f} s, IPOPT setup {p.get('setup_s', 0.0):.1f} s, "
+            f"function evaluations {p.get('functions_s', 0.0):.1f} s, IPOPT's own "
+            f"{p.get('ipopt_s', 0.0):.1f} s over {p.get('iterations_all', 0.0):.0f} iterations "
+            "of both stages")
 
 
 def bench_collocation(quick: bool) -> list[BenchRow]:
@@ -397,7 +406,8 @@ def bench_collocation(quick: bool) -> list[BenchRow]:
             note=(f"the MuJoCo column is the shooting optimiser here; from paper, 2 m/s, paper "
                   f"timing: collocation {tm['collocation_s']:.1f} s ({tm['collocation_iter']} "
                   f"IPOPT iterations, {'converged' if tm['collocation_ok'] else 'NOT converged'}"
-                  f", E_abs {tm['e_abs']:.0f} J/stride), shooting ({tm['shooting_method']}) "
+                  f", E_abs {tm['e_abs']:.0f} J/stride; {_profile(tm['collocation_profile'])})"
+                  f", shooting ({tm['shooting_method']}) "
                   f"{tm['shooting_s']:.1f} s, {cap}"),
         ))
     return rows

@@ -18,6 +18,9 @@ class UsageError(Exception):
     """A bad value given on the command line: printed as one line, exit status 2."""
 
 
+# the --gait names (= gait.spec.gait_names(), not imported: --help stays fast)
+GAIT_NAMES = ("paper, consistent, collocated, collocated@V (the collocated speed family, "
+              "V = 1.50, 1.75, ..., 4.50 m/s)")
 STRIDES_MAX = 10_000  # = app.commands.STRIDES_MAX (not imported: --help stays fast)
 SEED_MAX = 2**32 - 1  # = app.commands.SEED_MAX
 
@@ -105,7 +108,7 @@ def _cmd_gait(args: argparse.Namespace) -> None:
         if args.speeds is None:
             raise UsageError("gait family needs --speeds, e.g. --speeds 1.5:4.5:0.25")
         family_cmd(robot=args.robot, speeds=args.speeds, out=args.out, start=args.start,
-                   touchdown_speed=args.touchdown_speed)
+                   touchdown_speed=args.touchdown_speed, install_builtin=args.overwrite_builtin)
         return
     if args.speeds is not None:
         raise UsageError("--speeds is for `gait family`")
@@ -176,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("analyze", _cmd_analyze, "inverse dynamics along a gait: reference.npz, summary")
     robot_arg(sp)
-    sp.add_argument("--gait", default="paper", help="paper, consistent, or a gait JSON file")
+    sp.add_argument("--gait", default="paper", help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
     sp.add_argument("--figures", action="store_true", help="also write the figures into --out")
 
@@ -214,12 +217,14 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--overwrite-builtin", action="store_true",
                     help="allow --out inside the package's built-in gait directory: the "
                     "maintainers' way to regenerate the shipped gait, e.g. --out "
-                    "biped_mj/gait/builtin/consistent_i.json")
+                    "biped_mj/gait/builtin/consistent_i.json; family: also install the "
+                    "converged gaits as the built-in collocated@V (speeds of the built-in "
+                    "grid, 1.5:4.5:0.25)")
     sp.add_argument("--quick", action="store_true", help="few iterations (for tests)")
 
     sp = add("run", _cmd_run, "closed-loop run in MuJoCo: rollout.npz, summary.json")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help="consistent, paper or a gait JSON file")
+    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--strides", type=_int_in(1, STRIDES_MAX), default=20, help=strides_help)
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
     sp.add_argument("--push", default=None,
@@ -240,13 +245,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("stability", _cmd_stability, "Floquet multipliers of the stride return map")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help="consistent or a gait JSON file")
+    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
 
     sp = add("robustness", _cmd_robustness, "survival over a sweep of scenarios (pushes, "
              "noise, delay, mass, terrain, torque limits): robustness.json, cases.md, figures")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help="consistent, paper or a gait JSON file")
+    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--sweep", required=True, type=_path,
                     help="a sweep JSON file (one sweep, or a suite of named sweeps; see "
                     "biped_mj.analysis.robustness) or a built-in one by name: baseline")
@@ -263,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("view", _cmd_view, "the closed loop in MuJoCo's interactive viewer, in real time "
              "(needs a display)")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help="consistent, paper or a gait JSON file")
+    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--seed", type=_int_in(0, SEED_MAX), default=0,
                     help=f"seed of the start's joint-rate perturbation, 0..{SEED_MAX}")
 

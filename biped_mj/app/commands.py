@@ -16,6 +16,7 @@ import numpy as np
 
 from biped_mj.io import (
     atomic_dir,
+    atomic_write_text,
     check_output_dir,
     check_writable_file,
     inside,
@@ -254,16 +255,27 @@ def family_file(speed: float) -> str:
 
 
 def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str = "paper",
-               touchdown_speed: float | None = None) -> list[dict]:
+               touchdown_speed: float | None = None,
+               install_builtin: bool = False) -> list[dict]:
     """``biped-mj gait family``: the collocated gaits of ``robot`` over ``speeds``
     (``gait.family.parse_speeds``) by continuation, free timing, into the directory ``out``
     (replacing an earlier ``gait family`` output there): one gait file per converged speed
     (``family_file``), family.json (the records of ``gait.family.FamilyRecord`` and the
-    settings) and family.png. Every argument is checked before the solves."""
+    settings) and family.png. ``install_builtin`` (``--overwrite-builtin``): the gait files
+    also become the built-in ``collocated@V`` gaits (``spec.family_file``; a speed that did not
+    converge loses its built-in file), for speeds of the built-in grid ``spec.FAMILY_SPEEDS``
+    only. Every argument is checked before the solves."""
     check_robot(robot)
     from biped_mj.gait.family import parse_speeds
+    from biped_mj.gait.spec import FAMILY_SPEEDS, GAIT_DIR
+    from biped_mj.gait.spec import family_file as builtin_file
 
     grid = parse_speeds(speeds)
+    if install_builtin:
+        off = [v for v in grid if min(abs(v - s) for s in FAMILY_SPEEDS) > 1e-9]
+        if off:
+            raise ValueError(f"--overwrite-builtin with --speeds {speeds!r}: {off[0]:g} m/s is "
+                             "not a built-in family speed; allowed: speeds of 1.5:4.5:0.25")
     if touchdown_speed is not None and not (np.isfinite(touchdown_speed) and touchdown_speed > 0):
         raise ValueError(f"--touchdown-speed {touchdown_speed!r} must be a number > 0")
     check_output_dir(out, "gait family")
@@ -287,6 +299,14 @@ def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str 
         rows = write_family(tmp, robot, speeds, start, settings, records, strides)
     n_ok = sum(r["success"] for r in rows)
     print(f"robot {robot}: {n_ok} of {len(rows)} speeds converged -> {out}")
+    if install_builtin:
+        for row in rows:
+            target = GAIT_DIR / builtin_file(robot, row["speed_mps"])
+            if row["file"] is not None:
+                atomic_write_text(target, (Path(out) / row["file"]).read_text())
+            elif target.exists():
+                target.unlink()
+        print(f"robot {robot}: {n_ok} built-in collocated@V gaits -> {GAIT_DIR}")
     return rows
 
 

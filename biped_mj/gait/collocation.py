@@ -110,8 +110,16 @@ class Settings:
     force_rate_scale: float = 0.06  # s: int (0.06 s dF/dt / body weight)^2 dt per unit
     bounds: Bounds = COLLOCATION_BOUNDS
     max_iter: int = 500
-    track_iter: int = 40  # iterations of the first stage (nearest consistent gait to the guess)
-    tol: float = 1e-8
+    # iterations of the first stage (nearest consistent gait to the guess). From ``paper`` at
+    # 2 m/s (fixed timing), iterations of both stages: 40 -> 294 (I) / 256 (II), 60 -> 208 /
+    # 129, 100 -> 225 (I); with fewer the energy stage starts far from feasible and wanders
+    track_iter: int = 60
+    # IPOPT's tolerance on the scaled NLP error. The rows are scaled (dynamics by body weight
+    # and 100 N m, defects by 1 mm and 1 cm/s), so 1e-6 is 1e-4 N m and 1e-9 m: four orders
+    # below the Hermite-Simpson motion's own residual between collocation points (~5 N m). 1e-8
+    # took no fewer iterations for Robot I and twice as many for II (which then stops in a
+    # local minimum 0.3 % lower, 160.96 against 161.48 J per stride)
+    tol: float = 1e-6
 
 
 @dataclass
@@ -151,6 +159,11 @@ class Stride:
     worst_constraint: str = ""  # the tag of the most violated constraint row
     lam_x: Array = field(repr=False, default_factory=lambda: np.zeros(0))  # IPOPT's multipliers
     lam_g: Array = field(repr=False, default_factory=lambda: np.zeros(0))
+    # s, where the time went (``CollocationProblem.solve``; ``optimize_collocation`` adds
+    # "build_s"): "setup_s" the IPOPT solver's construction (CasADi's symbolic derivatives),
+    # "functions_s" the NLP function evaluations, "ipopt_s" the rest of the iterations (the
+    # KKT factorisations), "iterations_all" both stages' iterations
+    profile: dict[str, float] = field(default_factory=dict)
 
     @property
     def stride(self) -> float:
@@ -566,6 +579,7 @@ class CollocationProblem:
         stop = _StopAfter()
         opts["iteration_callback"] = stop
         solver = ca.nlpsol("collocation", "ipopt", nlp, opts)
+        t_setup = time.perf_counter() - t0
         x0 = self.initial_point(guess)
         bounds = dict(lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         if warm is not None:
@@ -584,6 +598,16 @@ class CollocationProblem:
             sol = solver(x0=sol["x"], p=np.r_[1.0, 0.0, guess.q.ravel()],
                          lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], **bounds)
         stats = solver.stats()
+        t_solved = time.perf_counter() - t0
+
+        def functions(st: dict) -> float:
+            return sum(v for k, v in st.items() if k.startswith("t_proc_nlp_"))
+
+        f_s = functions(stats) + functions(self.stage1)
+        profile = {"setup_s": t_setup, "functions_s": f_s,
+                   "ipopt_s": t_solved - t_setup - f_s,
+                   "iterations_all": float(stats["iter_count"]
+                                           + self.stage1.get("iter_count", 0))}
         x = np.asarray(sol["x"]).ravel()
         g = np.asarray(sol["g"]).ravel()
         rows = np.maximum(self.lbg - g, g - self.ubg)
@@ -603,6 +627,7 @@ class CollocationProblem:
             status=str(stats["return_status"]), success=bool(stats["success"]),
             constraint_violation=viol, worst_constraint=worst, x_opt=x,
             lam_x=np.asarray(sol["lam_x"]).ravel(), lam_g=np.asarray(sol["lam_g"]).ravel(),
+            profile=profile,
         )
 
     def _warm_multipliers(self, warm: Stride) -> tuple[Array, Array]:
@@ -677,33 +702,28 @@ def guess_from_stride(stride: Stride, speed: float | None = None) -> Guess:
 
 
 # ------------------------------------------------------------------------------ gait file
-def breakpoint_times(stride: Stride, step: float = 1e-3, grade: int = 8,
-                     ratio: float = 1.6) -> Array:
+def breakpoint_times(stride: Stride, step: float = 1e-3) -> Array:
     """Breakpoint times (n,) over [0, T) of one stride: every collocation node, each interval
-    cut into equal pieces of at most ``step``, and ``grade`` more breakpoints geometrically
-    towards touchdown on both sides (spacing ``step`` / ``ratio``^k), so the cubic splines'
-    ringing at the impact's velocity jump stays within a few milliseconds of it."""
+    cut into equal pieces of at most ``step`` (s). The touchdown's velocity jump needs no
+    grading: the gait file (version 2) splines each stride on its own."""
     t_nodes = stride.t[stride.node]
     pieces = []
     for t0, t1 in zip(t_nodes[:-1], t_nodes[1:], strict=True):
         m = int(np.ceil((t1 - t0) / step - 1e-9))
         pieces.append(t0 + (t1 - t0) * np.arange(m) / m)
-    t = np.concatenate(pieces)
-    big_t = stride.stride
-    fine = step / ratio ** np.arange(1, grade + 1)
-    near = np.r_[fine, big_t - fine]
-    t = np.unique(np.r_[t, near])
-    return t[(t >= 0.0) & (t < big_t)]
+    t = np.unique(np.concatenate(pieces))
+    return t[(t >= 0.0) & (t < stride.stride)]
 
 
 def to_gait_spec(stride: Stride, name: str = "collocated", step: float = 1e-3,
                  decimals: int | None = None) -> GaitSpec:
     """The stride as a gait file (``spec.GaitSpec``): hip, ankles, feet and torso at the
     breakpoints of ``breakpoint_times(stride, step)`` of both strides of the cycle (the second
-    is the first with the legs swapped, one stride length ahead), so the common spline +
-    inverse-kinematics pipeline reproduces the motion; cost, bounds and settings in the extra
-    fields. ``decimals``: the channels rounded (times included) to that many decimals (the
-    speed family's files: ``step`` 3 ms and 9 decimals keep a file near 70 kB)."""
+    is the first with the legs swapped, one stride length ahead), in the gait file's version
+    2 (one spline per stride, the impact's velocity jump at each touchdown), so the common
+    spline + inverse-kinematics pipeline reproduces the motion on both sides of the impact;
+    cost, bounds, settings and the impact (velocities, impulse) in the extra fields.
+    ``decimals``: the channels rounded (times included) to that many decimals."""
     cm = CasadiBiped(stride.robot)
     model = cm.model
     t = breakpoint_times(stride, step=step)
@@ -720,15 +740,15 @@ def to_gait_spec(stride: Stride, name: str = "collocated", step: float = 1e-3,
     stance = stride.phase == 0
     return GaitSpec(
         name=name, speed_mps=stride.speed, stance_s=stride.stance, flight_s=stride.flight,
-        channels=channels, robot=stride.robot,
+        channels=channels, robot=stride.robot, version=2,
         description=(
             f"Running gait of Robot {stride.robot} by direct collocation "
             f"(`biped-mj gait optimize --robot {stride.robot} --method collocation`): "
             "Hermite-Simpson on the analytic model (CasADi, IPOPT with exact Hessians), zero "
             "toe moment in stance, ballistic flight, lift-off at zero normal force, a rigid "
             f"impact at touchdown with the toe landing at {st.touchdown_speed:g} m/s, periodic "
-            f"with the legs swapped; breakpoints every <= {step * 1e3:g} ms, graded towards "
-            "touchdown."
+            f"with the legs swapped; breakpoints every <= {step * 1e3:g} ms, each stride "
+            "splined on its own (gait file version 2: velocities jump at touchdown)."
         ),
         sources=[
             "biped_mj.gait.collocation (direct collocation, biped_mj.gait.casadi_model)",
@@ -771,7 +791,9 @@ def optimize_collocation(robot: str, start: str = "paper",
     fixed = replace(settings, free_timing=False, free_speed=False)
     pb = CollocationProblem(robot, fixed)
     guess = guess_from_trajectory(pb, load_trajectory(start, robot))
+    build = time.perf_counter() - t0
     res = pb.solve(guess)
+    res.profile["build_s"] = build
     if res.success and (settings.free_timing or settings.free_speed):
         # free timing (or speed) from the fixed-timing solution: started from the gait,
         # IPOPT wanders (Robot II at 2 m/s: 500 iterations without converging); from the

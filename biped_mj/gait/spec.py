@@ -22,6 +22,14 @@ Gait file format (JSON, ``"format": "biped_mj-gait"``, ``"version": 1``)::
       }
     }
 
+Version 2 (``"version": 2``, same fields) carries a rigid impact: at each touchdown (t = 0,
+leg A, and t = stride_s, leg B; the breaks) every velocity may jump while positions stay
+continuous. Every channel must have a breakpoint at both breaks (within ``BREAK_TOL``), and
+each stride's piece [0, stride_s] and [stride_s, T_cycle] is splined on its own (a not-a-knot
+cubic through its breakpoints, both breaks included; the last piece ends at the wrapped first
+breakpoint, x + speed T_cycle), so a motion's velocities on both sides of the impact are kept.
+Version 1 files (one periodic spline per channel, C2 through touchdown) read as before.
+
 Other top-level fields (for example an optimiser's ``cost`` and ``bounds``) are kept as they are
 (``GaitSpec.extra``) and reported beside the gait's energies.
 
@@ -30,7 +38,9 @@ Timing (``check_timing``): ``stance_s``, ``flight_s`` and ``speed_mps`` must be 
 x - speed t, periodic of T_cycle = 2 (stance_s + flight_s), so speed and T_cycle are what
 join each x channel's last breakpoint to its first one of the next cycle (x(t0 + T_cycle) =
 x(t0) + speed T_cycle); the hip's and each ankle's breakpoints imply the speed that joins them
-smoothly (``implied_speed``), and ``speed_mps`` must match it. Stride length is that speed
+smoothly (``implied_speed``; in version 2, where the velocity may jump at the wrap, the
+speed that puts the wrapped first breakpoint on the extrapolation of the last piece), and
+``speed_mps`` must match it. Stride length is that speed
 times T_stride. ``trajectory.validate`` adds that each toe is on the ground exactly in its
 stance (stance_s against the breakpoints).
 """
@@ -54,7 +64,11 @@ from biped_mj.robot.model import col
 Array = NDArray[np.float64]
 
 FORMAT = "biped_mj-gait"
-VERSION = 1
+VERSION = 2  # the newest version (the collocated gaits' files); 1 is read as before
+VERSIONS = (1, 2)
+# s: in version 2 a channel's breakpoint this close to a touchdown is that touchdown's (the
+# times of a rounded file, 9 decimals, are within 5e-10 s of it)
+BREAK_TOL = 1e-9
 GAIT_DIR = Path(__file__).resolve().parent / "builtin"
 POINT_CHANNELS = ("hip", "ankle_1", "ankle_6")  # (x_m, y_m) channels
 ANGLE_CHANNELS = ("foot_1", "foot_6", "torso")  # q_rad channels
@@ -70,6 +84,9 @@ CHANNELS = POINT_CHANNELS + ANGLE_CHANNELS
 # within 4e-7 m/s, standard errors 7e-8 to 2e-6 m/s).
 SPEED_SIGMAS = 5.0
 SPEED_RTOL = 1e-6
+# version 2's one-sided speed estimate: a cubic through this many last breakpoints (and the
+# wrapped first one), two more than it needs, so that the misfit gives a standard error
+ONE_SIDED_POINTS = 6
 
 
 # --------------------------------------------------------------------------- the file format
@@ -87,6 +104,7 @@ class GaitSpec:
     sources: list[str] = field(default_factory=list)
     robot: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)  # other top-level fields, kept as is
+    version: int = 1  # 1: periodic splines; 2: piecewise per stride, breaks at the touchdowns
     # the file it was read from (``trajectory.load_gait``); not part of the format
     source: str | None = field(default=None, compare=False)
 
@@ -100,11 +118,17 @@ class GaitSpec:
         """s, two strides."""
         return 2.0 * self.stride_s
 
+    @property
+    def breaks_s(self) -> tuple[float, ...]:
+        """s, the times where velocities may jump (version 2: the touchdowns 0 and
+        stride_s); none in version 1."""
+        return (0.0, self.stride_s) if self.version >= 2 else ()
+
     def to_json(self) -> dict[str, Any]:
         """The JSON object of the file format (lists of floats), extra fields after the rest."""
         return {
             "format": FORMAT,
-            "version": VERSION,
+            "version": self.version,
             "name": self.name,
             "description": self.description,
             "sources": list(self.sources),
@@ -152,7 +176,8 @@ def _number(d: dict[str, Any], key: str, where: str, positive: bool = True) -> f
     return float(v)
 
 
-def implied_speed(t: Array, x: Array, cycle: float) -> tuple[float, float]:
+def implied_speed(t: Array, x: Array, cycle: float,
+                  one_sided: bool = False) -> tuple[float, float]:
     """(m/s, m/s): the forward speed that one channel's x breakpoints ``(t, x)`` imply, and
     the standard error of that estimate.
 
@@ -163,20 +188,36 @@ def implied_speed(t: Array, x: Array, cycle: float) -> tuple[float, float]:
     the next one, (t_i + cycle, x_i + v cycle), with v a fifth unknown (fewer points and a
     lower degree for a channel of fewer than 8 breakpoints). v is the channel's advance per
     cycle over the cycle time; times a stride time, its stride length.
+
+    ``one_sided`` (version 2, a velocity jump at the wrap): a cubic through the last
+    ``ONE_SIDED_POINTS`` breakpoints, and the first breakpoint of the next cycle,
+    (t_0 + cycle, x_0 + v cycle), on its extrapolation: the speed that keeps the last piece's
+    position continuous without a kink just before the wrap.
     """
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
-    k = min(4, len(t) // 2)
-    degree = min(3, 2 * k - 3)
-    tt = np.concatenate([t[-k:], t[:k] + cycle]) - (t[0] + cycle)
-    scale = max(float(np.abs(tt).max()), 1e-12)  # s: conditioning only
-    a = np.zeros((2 * k, degree + 2))
-    for j in range(degree + 1):
-        a[:, j] = (tt / scale) ** j
-    a[k:, -1] = -cycle  # poly(t_i + cycle) - v cycle = x_i on the next cycle's side
-    b = np.concatenate([x[-k:], x[:k]])
+    if one_sided:
+        k = min(ONE_SIDED_POINTS, len(t) - 1)
+        degree = min(3, k - 2)
+        tt = np.r_[t[-k:], t[0] + cycle] - (t[0] + cycle)
+        scale = max(float(np.abs(tt).max()), 1e-12)
+        a = np.zeros((k + 1, degree + 2))
+        for j in range(degree + 1):
+            a[:, j] = (tt / scale) ** j
+        a[-1, -1] = -cycle
+        b = np.r_[x[-k:], x[0]]
+    else:
+        k = min(4, len(t) // 2)
+        degree = min(3, 2 * k - 3)
+        tt = np.concatenate([t[-k:], t[:k] + cycle]) - (t[0] + cycle)
+        scale = max(float(np.abs(tt).max()), 1e-12)  # s: conditioning only
+        a = np.zeros((2 * k, degree + 2))
+        for j in range(degree + 1):
+            a[:, j] = (tt / scale) ** j
+        a[k:, -1] = -cycle  # poly(t_i + cycle) - v cycle = x_i on the next cycle's side
+        b = np.concatenate([x[-k:], x[:k]])
     sol = np.linalg.lstsq(a, b, rcond=None)[0]
     r = b - a @ sol
-    var = float(r @ r) / (len(b) - a.shape[1]) * np.linalg.pinv(a.T @ a)[-1, -1]
+    var = float(r @ r) / max(len(b) - a.shape[1], 1) * np.linalg.pinv(a.T @ a)[-1, -1]
     return float(sol[-1]), math.sqrt(max(var, 0.0))
 
 
@@ -191,7 +232,8 @@ def check_timing(spec: GaitSpec, where: str = "gait") -> None:
             raise ValueError(f"{where}: {key} = {v!r} must be > 0")
     cycle, stride = spec.cycle_s, spec.stride_s
     speed = spec.speed_mps
-    implied = {c: implied_speed(spec.channels[c]["t_s"], spec.channels[c]["x_m"], cycle)
+    implied = {c: implied_speed(spec.channels[c]["t_s"], spec.channels[c]["x_m"], cycle,
+                                one_sided=spec.version >= 2)
                for c in POINT_CHANNELS}
 
     def says(c: str) -> str:
@@ -219,8 +261,10 @@ def spec_from_json(data: Any, where: str = "gait") -> GaitSpec:
         raise ValueError(f"{where}: expected a JSON object, got {type(data).__name__}")
     if data.get("format") != FORMAT:
         raise ValueError(f"{where}: format {data.get('format')!r} is not {FORMAT!r}")
-    if data.get("version") != VERSION:
-        raise ValueError(f"{where}: version {data.get('version')!r} is not supported; allowed: 1")
+    version = data.get("version")
+    if isinstance(version, bool) or version not in VERSIONS:
+        raise ValueError(f"{where}: version {version!r} is not supported; allowed: "
+                         f"{', '.join(map(str, VERSIONS))}")
     for key in ("name", "channels"):
         if key not in data:
             raise ValueError(f"{where}: missing field {key!r}")
@@ -275,14 +319,40 @@ def spec_from_json(data: Any, where: str = "gait") -> GaitSpec:
             raise ValueError(
                 f"{where}: {c}.t_s value {bad!r} is outside [0, {cycle!r}) (one cycle)"
             )
+        if version >= 2:
+            _check_breaks(t, stance + flight, f"{where}: channel {c!r}")
         channels[c] = entry
     spec = GaitSpec(
         name=str(data["name"]), speed_mps=speed, stance_s=stance, flight_s=flight,
         channels=channels, description=str(data.get("description", "")), sources=sources,
         robot=robot, extra={k: v for k, v in data.items() if k not in _KNOWN_FIELDS},
+        version=int(version),
     )
     check_timing(spec, where)
     return spec
+
+
+def break_index(t: Array, stride_s: float) -> int:
+    """Index of the breakpoint of ``t`` at the touchdown ``stride_s`` (within ``BREAK_TOL``),
+    -1 when there is none."""
+    i = int(np.argmin(np.abs(t - stride_s)))
+    return i if abs(t[i] - stride_s) <= BREAK_TOL else -1
+
+
+def _check_breaks(t: Array, stride_s: float, where: str) -> None:
+    """Version 2: breakpoints at both touchdowns, and at least 4 in each stride's piece."""
+    if abs(t[0]) > BREAK_TOL:
+        raise ValueError(f"{where}: first breakpoint t_s = {t[0]!r}; allowed (version 2): a "
+                         "breakpoint at the touchdown t = 0")
+    i = break_index(t, stride_s)
+    if i < 0:
+        raise ValueError(f"{where}: no breakpoint at the touchdown t = stance_s + flight_s = "
+                         f"{stride_s!r} s; allowed (version 2): one within {BREAK_TOL:g} s")
+    n0, n1 = i + 1, len(t) - i + 1  # each piece with both its ends (the wrap included)
+    if min(n0, n1) < 4:
+        raise ValueError(f"{where}: a stride's piece has {min(n0, n1)} breakpoints; allowed "
+                         "(version 2): at least 4 in each of [0, T_stride] and [T_stride, "
+                         "T_cycle]")
 
 
 def save_gait(spec: GaitSpec, path: str | os.PathLike[str]) -> Path:
@@ -290,14 +360,50 @@ def save_gait(spec: GaitSpec, path: str | os.PathLike[str]) -> Path:
     return atomic_write_text(path, json.dumps(spec.to_json(), indent=1) + "\n")
 
 
+# m/s, the built-in collocated speed family of each robot (``biped-mj gait family``), loaded by
+# the name ``collocated@V`` (``family_name``) from ``GAIT_DIR / family_file(robot, V)``
+FAMILY_SPEEDS = tuple(1.5 + 0.25 * k for k in range(13))
+FAMILY_PREFIX = "collocated@"
+BUILTIN_NAMES = ("paper", "consistent", "collocated")
+
+
+def family_name(speed: float) -> str:
+    """The built-in name of the family's gait at ``speed`` m/s, e.g. ``collocated@2.75``."""
+    return f"{FAMILY_PREFIX}{speed:.2f}"
+
+
+def family_file(robot: str, speed: float) -> str:
+    """The built-in file name of Robot ``robot``'s family gait at ``speed`` m/s."""
+    return f"family_{robot.lower()}_{speed:.2f}.json"
+
+
+def gait_names() -> str:
+    """The built-in gait names, for help texts and errors (one line)."""
+    return (f"{', '.join(BUILTIN_NAMES)}, {FAMILY_PREFIX}V (V = "
+            f"{', '.join(f'{v:.2f}' for v in FAMILY_SPEEDS)} m/s)")
+
+
 def gait_path(name_or_path: str, robot: str) -> Path:
-    """The file ``load_gait`` reads for ``name_or_path`` (built-in name or a path)."""
+    """The file ``load_gait`` reads for ``name_or_path`` (built-in name or a path). A name
+    ``collocated@V`` with V not a family speed: one-line ``ValueError`` listing the valid
+    names."""
     if name_or_path == "paper":
         return GAIT_DIR / "paper.json"
     if name_or_path == "consistent":
         return GAIT_DIR / f"consistent_{robot.lower()}.json"
     if name_or_path == "collocated":
         return GAIT_DIR / f"collocated_{robot.lower()}.json"
+    if name_or_path.startswith(FAMILY_PREFIX):
+        text = name_or_path[len(FAMILY_PREFIX):]
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        match = [s for s in FAMILY_SPEEDS if abs(s - v) < 1e-9]
+        if not match:
+            raise ValueError(f"gait {name_or_path!r}: {text!r} is not a speed of the built-in "
+                             f"family; allowed: {gait_names()}")
+        return GAIT_DIR / family_file(robot, match[0])
     return Path(name_or_path)
 
 

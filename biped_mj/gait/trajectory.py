@@ -12,6 +12,12 @@ Conventions:
   first breakpoint is repeated at t0 + T_cycle); x channels are splined as x - speed t, which is
   periodic, so x advances by speed T_cycle per cycle. Rates and accelerations are the splines'
   analytic derivatives, carried through the inverse kinematics by the chain rule.
+- Version 2 files (``spec`` module) carry the touchdown's rigid impact: each channel is one
+  not-a-knot ``CubicSpline`` per stride, over [0, T_stride] and [T_stride, T_cycle] (both ends
+  breakpoints, the last piece ending at the wrapped first breakpoint), so positions are
+  continuous at a touchdown and velocities and accelerations jump there. A time on a touchdown
+  is the next stride's (after the impact); ``sample(t, before=True)`` takes the stride that
+  ends there (the velocities just before the impact).
 - t = 0 is the touchdown of leg A. Stride k = floor(t / T_stride); each stride is stance
   [0, stance_s) then flight. Leg A is the support leg (links 1-3) in even strides, leg B in odd.
 
@@ -42,7 +48,9 @@ from scipy.interpolate import CubicSpline
 from biped_mj.gait.spec import (
     CHANNELS,
     GaitSpec,
+    break_index,
     check_timing,
+    gait_names,
     gait_path,
     spec_from_json,
     value_keys,
@@ -66,7 +74,8 @@ _CONTACT_DT = 1e-4  # s: grid of the contact check
 
 
 def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpec:
-    """Load and validate a gait: ``"paper"``, ``"consistent"`` (per robot) or a file path.
+    """Load and validate a gait: ``"paper"``, ``"consistent"``, ``"collocated"`` (per robot),
+    ``"collocated@V"`` (the built-in speed family, ``spec.gait_path``) or a file path.
 
     Raises ``ValueError`` (one line) for a missing or corrupt file, a format error, or a gait
     this robot cannot follow (``validate``).
@@ -84,7 +93,7 @@ def _load(name_or_path: str, robot: str, params: Params) -> GaitTrajectory:
             f"generate it with `biped-mj gait optimize --robot {robot}`"
         )
     if not path.exists():
-        raise ValueError(f"gait {name_or_path!r}: no such file; allowed: paper, consistent, "
+        raise ValueError(f"gait {name_or_path!r}: no such file; allowed: {gait_names()}, "
                          "or the path of a gait JSON file")
     if not path.is_file():
         raise ValueError(f"gait {str(path)!r} is not a file")
@@ -307,15 +316,21 @@ class GaitTrajectory:
             validate(spec, robot, params)
         period = spec.cycle_s
         self._splines: dict[tuple[str, str], CubicSpline] = {}
+        self._pieces: dict[tuple[str, str], tuple[CubicSpline, CubicSpline]] = {}
         for c in CHANNELS:
             t = spec.channels[c]["t_s"]
             t_ext = np.append(t, t[0] + period)
+            i = break_index(t, spec.stride_s) if spec.version >= 2 else -1
             for key in value_keys(c):
                 y = spec.channels[c][key]
                 if key == "x_m":
                     y = y - spec.speed_mps * t
                 y_ext = np.append(y, y[0])
-                self._splines[(c, key)] = CubicSpline(t_ext, y_ext, bc_type="periodic")
+                if spec.version >= 2:  # one spline per stride, the touchdown in both
+                    self._pieces[(c, key)] = (CubicSpline(t_ext[:i + 1], y_ext[:i + 1]),
+                                              CubicSpline(t_ext[i:], y_ext[i:]))
+                else:
+                    self._splines[(c, key)] = CubicSpline(t_ext, y_ext, bc_type="periodic")
 
     @property
     def stride_s(self) -> float:
@@ -327,36 +342,57 @@ class GaitTrajectory:
         """s, two strides (the period of every spline)."""
         return self.spec.cycle_s
 
-    def _jet(self, channel: str, key: str, t: Array) -> _Jet:
-        s = self._splines[(channel, key)]
-        v, d, dd = s(t), s(t, 1), s(t, 2)
+    def _stride_of(self, t: Array, before: bool = False) -> NDArray[np.int_]:
+        """Stride index of times ``t``; ``before``: a time on a touchdown is the stride that
+        ends there."""
+        if before:
+            return np.ceil(t / self.stride_s).astype(int) - 1
+        return np.floor(t / self.stride_s).astype(int)
+
+    def _jet(self, channel: str, key: str, t: Array, before: bool = False) -> _Jet:
+        if self.spec.version >= 2:
+            k = self._stride_of(t, before)
+            local = t - np.floor_divide(k, 2) * self.cycle_s  # in the cycle's stride k mod 2
+            first = np.mod(k, 2) == 0
+            v, d, dd = (np.empty_like(t) for _ in range(3))
+            for sel, s in zip((first, ~first), self._pieces[(channel, key)], strict=True):
+                if sel.any():
+                    v[sel], d[sel], dd[sel] = s(local[sel]), s(local[sel], 1), s(local[sel], 2)
+        else:
+            s = self._splines[(channel, key)]
+            v, d, dd = s(t), s(t, 1), s(t, 2)
         if key == "x_m":
             v = v + self.spec.speed_mps * t
             d = d + self.spec.speed_mps
         return _Jet(v, d, dd)
 
-    def channel(self, channel: str, t: Array) -> tuple[Array, Array, Array]:
+    def channel(self, channel: str, t: Array,
+                before: bool = False) -> tuple[Array, Array, Array]:
         """A channel's values, rates and accelerations at times ``t`` (N,): (N, k) each, with
-        k = 2 (x, y in m) for a point channel and 1 (rad) for an angle channel."""
+        k = 2 (x, y in m) for a point channel and 1 (rad) for an angle channel. ``before``:
+        at a touchdown, the limits from before it (version 2)."""
         if channel not in CHANNELS:
             raise ValueError(f"unknown channel {channel!r}; allowed: {', '.join(CHANNELS)}")
         t = np.asarray(t, dtype=float)
-        jets = [self._jet(channel, k, t) for k in value_keys(channel)]
+        jets = [self._jet(channel, k, t, before) for k in value_keys(channel)]
         return tuple(np.stack([getattr(j, a) for j in jets], axis=-1) for a in ("v", "d", "dd"))
 
     def channel_xy(self, channel: str, t: Array) -> tuple[Array, Array, Array]:
         """Alias of ``channel`` for point channels (each (N, 2))."""
         return self.channel(channel, t)
 
-    def timing(self, t: Array) -> tuple[NDArray[np.int_], NDArray[np.int_], NDArray[np.int_]]:
-        """(phase, stride, support) at times ``t``: 0/1 stance/flight, stride index, 0/1 leg."""
+    def timing(self, t: Array, before: bool = False
+               ) -> tuple[NDArray[np.int_], NDArray[np.int_], NDArray[np.int_]]:
+        """(phase, stride, support) at times ``t``: 0/1 stance/flight, stride index, 0/1 leg.
+        ``before``: a time on a touchdown is the end of the stride before it (flight)."""
         t = np.asarray(t, dtype=float)
-        stride = np.floor(t / self.stride_s).astype(int)
+        stride = self._stride_of(t, before)
         local = t - stride * self.stride_s
         phase = (local >= self.spec.stance_s).astype(int)
         return phase, stride, np.mod(stride, 2)
 
-    def _legs(self, t: Array, support: NDArray[np.int_]) -> dict[str, _Jet]:
+    def _legs(self, t: Array, support: NDArray[np.int_],
+              before: bool = False) -> dict[str, _Jet]:
         """Jets of the support/swing ankles and feet, chosen per sample by ``support``."""
         a_side = support == 0
         out: dict[str, _Jet] = {}
@@ -364,13 +400,13 @@ class GaitTrajectory:
             "ankle_s": ("ankle_1", "ankle_6"), "ankle_w": ("ankle_6", "ankle_1"),
         }.items():
             for key, suffix in (("x_m", "x"), ("y_m", "y")):
-                ja, jb = self._jet(ca, key, t), self._jet(cb, key, t)
+                ja, jb = self._jet(ca, key, t, before), self._jet(cb, key, t, before)
                 out[f"{role}_{suffix}"] = _Jet(
                     *(np.where(a_side, getattr(ja, f), getattr(jb, f)) for f in ("v", "d", "dd"))
                 )
         for role, (ca, cb) in {"foot_s": ("foot_1", "foot_6"), "foot_w": ("foot_6", "foot_1")
                                }.items():
-            ja, jb = self._jet(ca, "q_rad", t), self._jet(cb, "q_rad", t)
+            ja, jb = self._jet(ca, "q_rad", t, before), self._jet(cb, "q_rad", t, before)
             out[role] = _Jet(
                 *(np.where(a_side, getattr(ja, f), getattr(jb, f)) for f in ("v", "d", "dd"))
             )
@@ -392,14 +428,16 @@ class GaitTrajectory:
         beta = ((d2 + (l3**2 - l2**2)) * inv_d * (1.0 / (2.0 * l3))).arccos()
         return theta, theta - alpha, theta + beta
 
-    def sample(self, t: Array) -> GaitSamples:
-        """Paper coordinates and their rates and accelerations at times ``t`` (any shape -> N)."""
+    def sample(self, t: Array, before: bool = False) -> GaitSamples:
+        """Paper coordinates and their rates and accelerations at times ``t`` (any shape -> N).
+        ``before``: a time on a touchdown is the end of the stride before it, with the
+        velocities just before the impact (version 2; version 1 has no jump)."""
         t = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
         n = len(t)
-        phase, stride, support = self.timing(t)
-        legs = self._legs(t, support)
-        hx, hy = self._jet("hip", "x_m", t), self._jet("hip", "y_m", t)
-        torso = self._jet("torso", "q_rad", t)
+        phase, stride, support = self.timing(t, before)
+        legs = self._legs(t, support, before)
+        hx, hy = self._jet("hip", "x_m", t, before), self._jet("hip", "y_m", t, before)
+        torso = self._jet("torso", "q_rad", t, before)
         _, s_lower, s_upper = self._leg_ik(hx, hy, legs["ankle_s_x"], legs["ankle_s_y"])
         _, w_lower, w_upper = self._leg_ik(hx, hy, legs["ankle_w_x"], legs["ankle_w_y"])
         if self.robot == "I":  # q2 shank_s, q3 thigh_s, q4 thigh_w, q5 shank_w
