@@ -387,11 +387,16 @@ def test_builtin_family_by_name():
     from biped_mj.gait.trajectory import load_trajectory
 
     assert [family_name(v) for v in FAMILY_SPEEDS[:2]] == ["collocated@1.50", "collocated@1.75"]
+    import json
+
+    from biped_mj.gait.spec import spec_from_json
+
     total = 0
     for robot in ROBOTS:
         for v in FAMILY_SPEEDS:
             path = gait_path(family_name(v), robot)
-            assert path.is_file(), path
+            spec = spec_from_json(json.loads(path.read_text()), str(path))  # timing checks
+            assert (spec.version, spec.robot, spec.speed_mps) == (2, robot, v)
             total += path.stat().st_size
     assert total < 26 * 100_000
     traj = load_trajectory("collocated@3.25", "II")

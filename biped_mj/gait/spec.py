@@ -87,6 +87,12 @@ SPEED_RTOL = 1e-6
 # version 2's one-sided speed estimate: a cubic through this many last breakpoints (and the
 # wrapped first one), two more than it needs, so that the misfit gives a standard error
 ONE_SIDED_POINTS = 6
+# ... and its floor, relative: on smooth breakpoints the estimate's error is the cubic's
+# extrapolation bias, which the misfit does not show. Measured on the shipped version 2 files:
+# within 4.3e-7 m/s of the speed on the 1 ms collocated gaits, up to 2.2e-5 m/s (8e-6 of the
+# speed) on the 3 ms family files. 2e-5 of the speed (4e-5 m/s at 2 m/s: 0.04 mm across a
+# 1 s cycle) is 100 times tighter than the speed error that breaks a gait (above)
+SPEED_RTOL_ONE_SIDED = 2e-5
 
 
 # --------------------------------------------------------------------------- the file format
@@ -246,7 +252,8 @@ def check_timing(spec: GaitSpec, where: str = "gait") -> None:
         raise ValueError(f"{where}: speed_mps = {speed!r} must be > 0; {says('hip')}")
     for c in POINT_CHANNELS:
         v, se = implied[c]
-        tol = max(SPEED_SIGMAS * se, SPEED_RTOL * abs(v))
+        rtol = SPEED_RTOL_ONE_SIDED if spec.version >= 2 else SPEED_RTOL
+        tol = max(SPEED_SIGMAS * se, rtol * abs(v))
         if not abs(speed - v) <= tol:
             raise ValueError(
                 f"{where}: speed_mps = {speed!r} disagrees with the breakpoints: {says(c)}; "
