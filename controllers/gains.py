@@ -79,7 +79,8 @@ class TrackerGains:
         default_factory=lambda: tuple((0.0,) * (N_X + 1) for _ in range(N_U)))
     x_ref: tuple[float, ...] = (0.0,) * N_X  # apex state regulated to (m/s, m)
     u_ff: tuple[float, ...] = (0.0,) * N_U  # event inputs at the operating point (rad, m)
-    u_max: tuple[float, ...] = (0.15, 0.03)  # rad, m: bounds of the event inputs
+    u_min: tuple[float, ...] = (-0.15, -0.03)  # rad, m: lower bounds of the event inputs
+    u_max: tuple[float, ...] = (0.15, 0.03)  # rad, m: upper bounds of the event inputs
     v_target: float = 2.0  # m/s
 
     def __post_init__(self) -> None:
@@ -93,7 +94,7 @@ class TrackerGains:
         if not self.mu > 0.0:
             raise ValueError(f"mu = {self.mu}: need mu > 0")
         if np.shape(self.k_event) != (N_U, N_X + 1) or len(self.x_ref) != N_X or (
-                len(self.u_ff) != N_U or len(self.u_max) != N_U):
+                len(self.u_ff) != N_U or len(self.u_max) != N_U or len(self.u_min) != N_U):
             raise ValueError(
                 f"k_event {np.shape(self.k_event)}, x_ref {len(self.x_ref)}, u_ff "
                 f"{len(self.u_ff)}, u_max {len(self.u_max)}: need ({N_U}, {N_X + 1}), {N_X}, "

@@ -43,7 +43,7 @@ EVENT_NAMES = ("start", "liftoff", "touchdown")  # TrackerState.ev_kind codes
  _N_APEX, _CONE, _SEEN) = range(12)
 # TrackerState.sf slots
 (_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _T_TOUCHDOWN, _BLEND_T, _Z_SPEED, _T_APEX,
- _F_T, _F_N) = range(10)
+ _F_T, _F_N, _Y_TOE_LO) = range(11)
 
 
 class TrackerConsts(NamedTuple):
@@ -58,10 +58,12 @@ class TrackerConsts(NamedTuple):
     y_ref: Array  # (2, 3, n, 8): per output set, the reference and its two tau-derivatives
     y_late: Array  # (2, 8): per output set, the landing rates (``LATE_SECANT_S`` secant)
     reach_dir: Array  # (8,): flight output change lowering the swing toe by 1 m (landing pose)
+    place_dir: Array  # (8,): flight output change moving the swing toe forward by one leg
+    #                   length (landing pose, toe height held): the placement per rad
     push_dir: Array  # (8,): stance output change lengthening the support leg by 1 m
     limits: Array  # (8,): N m or N, MuJoCo actuator order
-    v_ref_liftoff: Array  # (2,): reference COM velocity at lift-off, m/s
-    h_ref_liftoff: float  # m, reference COM height above the toe at lift-off
+    h_ref_touchdown: float  # m, reference COM height above the lift-off toe at touchdown
+    g: float  # m/s^2
     stance: float  # s
     stride: float  # s
     kp: float  # 1/s^2
@@ -76,7 +78,8 @@ class TrackerConsts(NamedTuple):
     x_ref: Array  # (N_X,): event state the stride controller regulates to
     u_ff: Array  # (N_U,): event inputs at the operating point
     k_event: Array  # (N_U, N_X + 1): event gain on [x - x_ref, speed integral]
-    u_max: Array  # (N_U,): bound of each event input
+    u_min: Array  # (N_U,): lower bound of each event input
+    u_max: Array  # (N_U,): upper bound of each event input
     v_target: float  # m/s, the forward speed the integral drives to
 
 
@@ -86,8 +89,9 @@ class TrackerState(NamedTuple):
     si: IntArray  # (12,): phase, support, stride, output set, blend pending, blend on,
     #               events, support toe loaded, apex passed, apexes, cone projections, the
     #               support toe's load seen by its sensor in this stance
-    sf: Array  # (10,): t lift-off, t blend start (s), tau (s), tau rate, t touchdown (s),
-    #            blend duration (s), speed integral (m/s), t apex (s), predicted GRF (N)
+    sf: Array  # (11,): t lift-off, t blend start (s), tau (s), tau rate, t touchdown (s),
+    #            blend duration (s), speed integral (m/s), t apex (s), predicted GRF (N, 2),
+    #            height of the toe that left the ground (m)
     correction: Array  # (8,): flight correction of the outputs (ballistic height)
     u: Array  # (N_U,): event inputs of this stride
     x_apex: Array  # (N_X,): event state at the last apex
@@ -107,7 +111,7 @@ def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in loaded stance on leg ``support`` at time ``t`` with a 'start'
     event."""
     st = TrackerState(
-        si=np.zeros(12, dtype=np.int64), sf=np.zeros(10), correction=np.zeros(8),
+        si=np.zeros(12, dtype=np.int64), sf=np.zeros(11), correction=np.zeros(8),
         u=np.zeros(N_U), x_apex=np.zeros(N_X), blend_e0=np.zeros(8), blend_e1=np.zeros(8),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
@@ -164,16 +168,16 @@ def _smooth(x: float) -> tuple[float, float, float]:
 @kernel(inline="always")
 def event_inputs(c: TrackerConsts, x: Array, z: float, u: Array) -> None:
     """Event inputs (N_U,) into ``u`` from the apex state ``x`` (N_X,) and the speed integral
-    ``z`` (m/s, summed per stride): u_ff - K [x - x_ref; z], each clipped to +-u_max."""
+    ``z`` (m/s, summed per stride): u_ff - K [x - x_ref; z], each clipped to [u_min, u_max]."""
     for i in range(N_U):
         a = c.u_ff[i] - c.k_event[i, N_X] * z
         for j in range(N_X):
             a -= c.k_event[i, j] * (x[j] - c.x_ref[j])
-        u[i] = min(max(a, -c.u_max[i]), c.u_max[i])
+        u[i] = min(max(a, c.u_min[i]), c.u_max[i])
 
 
 @kernel(inline="always")
-def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
+def _stance_tau(c: TrackerConsts, st: TrackerState, q: Array, qd: Array) -> tuple[float, float]:
     """Stance time tau (s) of the measured hip angle and its rate."""
     psi, psid = hip_angle_k(c.dyn, q, qd)
     tau = tau_of_psi_k(c.tab, psi)
@@ -181,19 +185,34 @@ def _stance_tau(c: TrackerConsts, q: Array, qd: Array) -> tuple[float, float]:
 
 
 @kernel(inline="always")
-def _liftoff(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
-    """Enter flight. The flight is ballistic: the COM's height at the nominal touchdown exceeds
-    the design by dy, so the swing toe reaches dy further down (the model's prediction, no
-    gain)."""
+def _liftoff(c: TrackerConsts, st: TrackerState, t: float) -> None:
+    """Enter flight."""
     st.si[_PHASE] = FLIGHT
     st.si[_APEX_DONE] = st.si[_SEEN] = 0
     st.sf[_T_LIFTOFF] = st.sf[_T_APEX] = t
-    _, dy_com, _, dvy = point_rel(c.dyn.com_terms, q, qd, True)
-    dv1 = qd[1] + dvy - c.v_ref_liftoff[1]
-    dy = dy_com - c.h_ref_liftoff + dv1 * (c.stride - c.stance)
-    for i in range(8):
-        st.correction[i] = dy * c.reach_dir[i]
     _event(st, 1, t)
+
+
+@kernel(inline="always")
+def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
+    """In flight, from the ballistic COM (its invariants along the flight, so a disturbance
+    in flight is seen at once and an undisturbed flight gives the same values every step):
+    the swing toe reaches further down by the predicted excess of the COM height at the
+    nominal touchdown over the reference's (the model's prediction, no gain); after the apex
+    the event inputs follow the apex state x = [v_x, h + v_y^2 / (2 g)] (the speed integral
+    is updated only at the apex itself)."""
+    _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
+    vy = qd[1] + dvy
+    h = q[1] + dy_com - st.sf[_Y_TOE_LO]  # above the toe that left the ground
+    left = c.stride - c.stance - (t - st.sf[_T_LIFTOFF])
+    if left > 0.0:
+        dy = h + vy * left - 0.5 * c.g * left * left - c.h_ref_touchdown
+        for i in range(8):
+            st.correction[i] = dy * c.reach_dir[i]
+    if st.si[_APEX_DONE] == 1:
+        st.x_apex[0] = qd[0] + dvx
+        st.x_apex[1] = h + vy * vy / (2.0 * c.g)
+        event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.u)
 
 
 @kernel(inline="always")
@@ -201,9 +220,10 @@ def _apex(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> 
     """The apex of the flight (COM vertical velocity turning down): measure the event state,
     integrate the speed error, set the event inputs of this stride (the landing leg's angle
     now, the push-off in the coming stance)."""
-    _, dy_com, dvx, _ = point_rel(c.dyn.com_terms, q, qd, True)
+    _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
+    vy = qd[1] + dvy
     st.x_apex[0] = qd[0] + dvx
-    st.x_apex[1] = dy_com
+    st.x_apex[1] = q[1] + dy_com - st.sf[_Y_TOE_LO] + vy * vy / (2.0 * c.g)
     st.sf[_Z_SPEED] += st.x_apex[0] - c.v_target
     event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.u)
     st.si[_APEX_DONE] = 1
@@ -270,11 +290,10 @@ def _reference(
             r = r + cj * s0
             r1 = r1 + cj * s1 / tf_flight
             r2 = r2 + cj * s2 / tf_flight**2
-            if j == HIP_W:  # -q4: a positive input puts the foot further forward
-                u = st.u[U_PLACE]
-                r -= u * p0
-                r1 -= u * p1 / t_fade
-                r2 -= u * p2 / t_fade**2
+            u = st.u[U_PLACE] * c.place_dir[j]  # + : the foot further forward
+            r += u * p0
+            r1 += u * p1 / t_fade
+            r2 += u * p2 / t_fade**2
         else:
             d = st.u[U_PUSH] * c.push_dir[j]
             r += d * q0
@@ -392,21 +411,23 @@ def control_k(
             si[_LOADED] = si[_SEEN] = 1
         elif f_s < c.f_off and si[_SEEN] == 1:
             si[_LOADED] = 0
-        sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
+        sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, st, q, st.qd_pinned)
         # lift-off at the end of the stance reference, or once the toe has unloaded past
         # mid-stance (the COM velocity counts the toe's own rates)
         if sf[_TAU] >= c.stance or (si[_LOADED] == 0 and sf[_TAU] > 0.5 * c.stance):
-            _liftoff(c, st, t, q, st.qd_free)
+            _liftoff(c, st, t)
+            sf[_Y_TOE_LO] = q[1]
     if si[_PHASE] == FLIGHT:
         sf[_TAU], sf[_TAU_RATE] = c.stance + (t - sf[_T_LIFTOFF]), 1.0
         if si[_APEX_DONE] == 0:
             _, _, _, dvy = point_rel(c.dyn.com_terms, q, st.qd_free, True)
             if st.qd_free[1] + dvy <= 0.0:
                 _apex(c, st, t, q, st.qd_free)
+        _flight_update(c, st, t, q, st.qd_free)
         if t - sf[_T_LIFTOFF] > c.min_flight and toe_force[1 - si[_SUPPORT]] > c.f_on:
             _touchdown(st, t)  # the legs are relabelled: the state anew
             _sync_state(c, st, qpos, qvel)
-            sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, q, st.qd_pinned)
+            sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, st, q, st.qd_pinned)
     # the stance model is pinned at the measured toe while the toe is loaded
     pinned = si[_PHASE] == STANCE and si[_LOADED] == 1
     qd = st.qd_pinned if pinned else st.qd_free

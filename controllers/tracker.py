@@ -92,7 +92,8 @@ class RunningTracker:
         self.table = table
         self.fast = FastPath(model)
         k_lo = int(round(table.stance / table.dtau))
-        c, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
+        _, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
+        c_td, _, _ = model.whole_body(table.q[-2], table.qd[-2])
         self.gains = gains or derive_gains(
             table.stance, table.stride - table.stance, model.total_mass * model.params.g,
             float(cv[0, 0]))
@@ -124,11 +125,11 @@ class RunningTracker:
             y_late=np.ascontiguousarray(np.stack([
                 (table.q[-2, 2:] - table.q[-2 - n_sec, 2:]) @ h.T / (n_sec * table.dtau)
                 for h in hs])),
-            reach_dir=self._reach_direction(),
+            reach_dir=self._toe_direction(0.0, -1.0),
+            place_dir=self._toe_direction(self._leg_length(table.q[-2]), 0.0),
             push_dir=self._push_direction(),
             limits=np.asarray(limits, dtype=float).copy(),
-            v_ref_liftoff=np.ascontiguousarray(cv[0]),
-            h_ref_liftoff=float(c[0, 1] - table.q[k_lo, 1]),
+            h_ref_touchdown=float(c_td[0, 1] - table.q[k_lo, 1]), g=float(model.params.g),
             stance=float(table.stance), stride=float(table.stride),
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega, blend_time=float(g.blend_time),
             f_on=float(g.f_on), f_off=float(g.f_off), min_flight=float(g.min_flight),
@@ -136,20 +137,27 @@ class RunningTracker:
             cone_weight=1.0 / np.asarray(CONE_PRIORITY, dtype=float),
             x_ref=np.asarray(g.x_ref, dtype=float), u_ff=np.asarray(g.u_ff, dtype=float),
             k_event=np.ascontiguousarray(np.asarray(g.k_event, dtype=float)),
-            u_max=np.asarray(g.u_max, dtype=float), v_target=float(g.v_target),
+            u_min=np.asarray(g.u_min, dtype=float), u_max=np.asarray(g.u_max, dtype=float),
+            v_target=float(g.v_target),
         )
         self.reset()
 
-    def _reach_direction(self) -> Array:
-        """Flight output change (8,) that lowers the swing toe by 1 m at the landing pose
-        (first order): the least-norm change of the swing leg's flight outputs (absolute leg
-        angle, knee, ankle) that keeps the toe where it is horizontally."""
-        q = self.table.q[-1:]
+    def _leg_length(self, q: Array) -> float:
+        """m, swing hip to swing toe at paper state ``q`` (11,)."""
+        p, _, _ = self.model.point("hip", q[None])
+        t, _, _ = self.model.point("toe_w", q[None])
+        return float(np.hypot(*(t[0] - p[0])))
+
+    def _toe_direction(self, dx: float, dy: float) -> Array:
+        """Flight output change (8,) that moves the swing toe by (``dx``, ``dy``) m at the
+        landing pose (first order): the least-norm change of the swing leg's flight outputs
+        (absolute thigh angle, knee, ankle)."""
+        q = self.table.q[-2:-1]
         m9 = np.vstack([self.model.joint_matrix[:1], self.outputs[FLIGHT]])  # q[2:] -> [toe, y]
         jac = self.model.point_jacobian("toe_w", q)[0, :, 2:] @ np.linalg.inv(m9)[:, 1:]
         cols = [HIP_W, KNEE_W, ANKLE_W]
         out = np.zeros(8)
-        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([0.0, -1.0])
+        out[cols] = np.linalg.pinv(jac[:, cols]) @ np.array([dx, dy])
         return out
 
     def _push_direction(self) -> Array:

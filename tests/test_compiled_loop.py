@@ -40,7 +40,8 @@ def test_compiled_loop_equals_python_loop(robot: str) -> None:
     a = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=True,
                  controller_factory=factory)
     assert has_compiled_loop(holder[0])  # else both runs would take the Python loop
-    b = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=False)
+    b = simulate(robot, strides=3, push=push, seed=4, progress=False, compiled=False,
+                 controller_factory=factory)
     assert a.summary["sim_steps"] == b.summary["sim_steps"] > 1000
     assert a.summary["events"] == b.summary["events"]
     assert len(a.summary["events"]) == 1 + 2 * 3  # start, then a lift-off and touchdown each
@@ -111,7 +112,7 @@ def test_fall_sensors_equal_mujoco_contacts(controller: str) -> None:
     world body) report exactly the limb contacts in MuJoCo's contact list of that step: none
     on a run, the limbs of a robot that collapses."""
     factory = None if controller == "tracker" else (lambda model, table, limits: _Limp())
-    loop = ClosedLoop("II", "consistent", factory)
+    loop = ClosedLoop("II", "collocated", factory)
     loop.start(0)
     m, d = loop.m, loop.d
     seen = 0
@@ -130,11 +131,14 @@ def test_fall_sensors_equal_mujoco_contacts(controller: str) -> None:
 def test_compiled_loop_reports_instability(
     capfd: pytest.CaptureFixture[str], tmp_path: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A NaN torque from the tracker kernel (NaN gains) is MuJoCo's bad-control warning: the
-    compiled loop stops at once and raises with the time and the state."""
+    """A NaN torque from the tracker kernel (a NaN gain put into its constants, past the
+    gains' own check) is MuJoCo's bad-control warning: the compiled loop stops at once and
+    raises with the time and the state."""
 
     def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
-        return RunningTracker(model, table, limits, TrackerGains(omega=float("nan")))
+        ctl = RunningTracker(model, table, limits)
+        ctl.consts = ctl.consts._replace(kp=float("nan"))
+        return ctl
 
     monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     with pytest.raises(SimulationError) as info:
@@ -147,11 +151,11 @@ def test_compiled_loop_reports_instability(
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("servo_from", 0.7), ("servo_to", 1.5), ("omega", 0.0), ("blend_time", -0.1),
-     ("servo_omega", 10.0), ("speed_band", -0.1), ("near_band", -0.1)],
+    [("omega", 0.0), ("omega", float("nan")), ("blend_time", -0.1), ("f_off", 50.0),
+     ("mu", -0.5)],
 )
 def test_bad_gains_are_a_value_error(field: str, value: float) -> None:
-    """Gains the kernel cannot use (an empty servo fade-in, no error dynamics) are refused
-    when made, with the bad value named, not met as a division by zero mid-run."""
+    """Gains the kernel cannot use (no error dynamics, an inverted contact hysteresis, no
+    friction cone) are refused when made, with the bad value named, not met mid-run."""
     with pytest.raises(ValueError, match=field):
-        TrackerGains(**{field: value})
+        TrackerGains(**{"omega": 30.0, field: value})

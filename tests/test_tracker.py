@@ -1,48 +1,99 @@
-"""The tracker's stride-to-stride laws on their own: the foot-placement shift."""
+"""The tracker's gains as computed from the gait: the output bandwidth from the settling and
+delay requirements, the contact thresholds from body weight and sensor noise, and the event
+gains from the gait's linearised apex return map (``biped_mj.sim.eventgains``)."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from controllers.kernels import placement_shift
+from biped_mj.gait.trajectory import load_trajectory
+from biped_mj.sim import eventgains
+from biped_mj.sim.rollout import ClosedLoop
+from controllers import gains as G
+from controllers.gains import TrackerGains, derive_gains
+
+WEIGHT = 65.0 * 9.81  # N, both robots (the paper's 65 kg)
 
 
-@pytest.mark.parametrize("band", [0.0, 0.03])
-def test_placement_shift_slopes(band: float) -> None:
-    """Zero shift at zero error; slope k_slow far below zero, k_fast far above (central
-    differences, h = 1e-6 m/s: the hyperbola's slope is within |k_fast - k_slow| / 2 x
-    (band / dv)^2 / 2 of its asymptote, 1.1e-4 at dv = 1 m/s for band 0.03, so the bound is
-    1e-3 rad per m/s)."""
-    k_fast, k_slow, h = 0.2, 0.7, 1e-6
-    assert placement_shift(k_fast, k_slow, band, 0.0, 0.0, 0.0) == 0.0
-    for dv, k in ((-1.0, k_slow), (1.0, k_fast)):
-        slope = (placement_shift(k_fast, k_slow, band, 0.0, 0.0, dv + h)
-                 - placement_shift(k_fast, k_slow, band, 0.0, 0.0, dv - h)) / (2 * h)
-        assert abs(slope - k) < 1e-3
+@pytest.mark.parametrize("stance", [0.15, 0.267, 0.35])
+def test_bandwidth_meets_settling_and_delay(stance: float) -> None:
+    """The critically damped output error (1 + w t) exp(-w t) has fallen to SETTLE_LEVEL at
+    the settling time (a quarter of the stance) unless the delay bound caps w; the dead time
+    of one step plus the design delay costs at most LAG_MAX_RAD of phase at w. Tolerance
+    1e-9: the settling root is solved by Newton to round-off."""
+    g = derive_gains(stance, 0.2, WEIGHT, 2.0)
+    w = g.omega
+    assert w * (G.STEP_S + G.DELAY_MAX_S) <= G.LAG_MAX_RAD + 1e-12
+    t_s = G.SETTLE_FRACTION * stance
+    left = (1 + w * t_s) * math.exp(-w * t_s)
+    capped = math.isclose(w, G.LAG_MAX_RAD / (G.STEP_S + G.DELAY_MAX_S))
+    assert capped or abs(left - G.SETTLE_LEVEL) < 1e-9
+    assert capped or w == pytest.approx(G.settle_x() / t_s, rel=1e-12)
+    # the touchdown blend lasts the settling time of the chosen bandwidth
+    assert (1 + w * g.blend_time) * math.exp(-w * g.blend_time) == pytest.approx(
+        G.SETTLE_LEVEL, abs=1e-9)
 
 
-def test_placement_shift_smooth_across_the_band() -> None:
-    """With a band the slope runs monotonically from k_slow to k_fast with no jump (a step of
-    h = 1e-4 m/s changes it by at most |k_fast - k_slow| h / (2 band) = 8.3e-4 rad per m/s,
-    bound 1e-3); without one it jumps at zero error by k_slow - k_fast."""
-    k_fast, k_slow, band = 0.2, 0.7, 0.03
-    dv = np.linspace(-0.2, 0.2, 4001)
-    f = np.array([placement_shift(k_fast, k_slow, band, 0.0, 0.0, x) for x in dv])
-    slope = np.diff(f) / np.diff(dv)
-    assert np.all(np.diff(slope) <= 1e-12)  # k_fast < k_slow: decreasing
-    assert np.abs(np.diff(slope)).max() < 1e-3
-    g = np.array([placement_shift(k_fast, k_slow, 0.0, 0.0, 0.0, x) for x in dv])
-    assert np.abs(np.diff(np.diff(g) / np.diff(dv))).max() == pytest.approx(k_slow - k_fast)
+def test_contact_thresholds_clear_noise_and_weight() -> None:
+    """The touchdown threshold lies above 6 sigma of the force sensor's noise and is a few
+    per cent of body weight; the release threshold is below it (hysteresis) and above 3
+    sigma; the stance torques keep the predicted normal force at least at the release
+    threshold, so the torques themselves never unload the toe."""
+    g = derive_gains(0.267, 0.2, WEIGHT, 2.0)
+    sigma = G.TOE_FORCE_NOISE_N
+    assert g.f_on >= 6 * sigma and g.f_on <= 0.05 * WEIGHT
+    assert 3 * sigma <= g.f_off < g.f_on
+    assert g.f_min >= g.f_off
+    assert g.mu == G.FRICTION_MU == 0.5
 
 
-def test_placement_shift_near_gain() -> None:
-    """The near-zero gain adds k_near of slope at zero error and saturates: beyond 20 bands
-    its slope is below 1e-15 (sech^2(20) = 1.7e-17 times k_near) and its shift is k_near *
-    near_band, so big errors step no further than without it."""
-    k_fast, k_slow, band, k_near, nb, h = 0.4, 0.25, 0.0, 0.05, 0.05, 1e-7
-    f = lambda dv, kn: placement_shift(k_fast, k_slow, band, kn, nb, dv)  # noqa: E731
-    slope0 = (f(h, k_near) - f(-h, k_near)) / (2 * h)
-    assert slope0 == pytest.approx(0.5 * (k_fast + k_slow) + k_near, abs=1e-6)
-    for dv in (-1.0, 1.0):
-        assert f(dv, k_near) - f(dv, 0.0) == pytest.approx(np.sign(dv) * k_near * nb, abs=1e-15)
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [({"omega": 0.0}, "omega"), ({"omega": 30.0, "f_on": 5.0, "f_off": 6.0}, "f_on"),
+     ({"omega": 30.0, "mu": 0.0}, "mu"), ({"omega": 30.0, "k_event": ((0.0,),)}, "k_event")],
+)
+def test_bad_gains_are_a_value_error(kwargs: dict, name: str) -> None:
+    """Gains the kernel cannot use are refused when made, with the bad value named."""
+    with pytest.raises(ValueError, match=name):
+        TrackerGains(**kwargs)
+
+
+def test_bad_gait_timing_is_a_value_error() -> None:
+    with pytest.raises(ValueError, match="stance"):
+        derive_gains(0.0, 0.2, WEIGHT, 2.0)
+
+
+@pytest.fixture(scope="module")
+def record_i(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    traj = load_trajectory("collocated", "I")
+    return eventgains.compute_event_gains("I", traj, ClosedLoop)
+
+
+def test_event_gains_stabilise_the_apex_map(record_i: dict) -> None:
+    """On the return map measured at the closed loop's own cycle, the stride feedback puts
+    every eigenvalue of the augmented map (speed, height, speed integral) inside the unit
+    circle, while without it the speed mode is not contracting (the open loop's largest
+    eigenvalue is at least 0.99: the feedback is needed, not decorative). The margin 0.95 on
+    the closed loop leaves room for the map's finite-difference error (steps of 0.02 m/s and
+    3 mm; the passes' A entries differ by a few per cent)."""
+    last = record_i["passes"][-1]
+    assert max(last["eig_closed_abs"]) < 0.95
+    assert max(last["eig_open_abs"]) >= 0.99
+    # placement: a foot further forward slows the next flight (Raibert's sign)
+    assert np.asarray(last["B"])[0, 0] < 0.0
+
+
+def test_event_gains_cached_by_gait(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The procedure runs once per gait: the second load reads the cache file keyed on the
+    gait's SHA-256 and returns the same gains."""
+    monkeypatch.setenv("BIPED_MJ_CACHE", str(tmp_path))
+    traj = load_trajectory("collocated", "II")
+    a = eventgains.event_gains("II", traj, ClosedLoop)
+    files = list((tmp_path / "event_gains").glob("II-*.json"))
+    assert len(files) == 1
+    b = eventgains.event_gains("II", traj, ClosedLoop)
+    assert a == b
+    assert np.any(np.asarray(a.k_event) != 0.0)

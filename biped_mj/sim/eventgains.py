@@ -52,12 +52,17 @@ from controllers.tracker import RunningTracker
 Array = NDArray[np.float64]
 LoopClass = Callable[..., Any]  # ``rollout.ClosedLoop`` (robot, gait, controller_factory)
 
-SPEED_TOL = 0.03  # acceptable forward speed excursion, fraction of the gait's speed
+SPEED_TOL = 0.1  # acceptable forward speed excursion, fraction of the gait's speed
 HEIGHT_TOL_M = 0.01  # m, acceptable apex height excursion
 INTEGRAL_STRIDES = 4.0  # the speed integral's excursion: SPEED_TOL over this many strides
-PLACE_MAX_RAD = 0.1  # rad, acceptable touchdown-angle offset (Bryson) and its bound x 1.5
-PUSH_MAX_M = 0.02  # m, acceptable push-off extension (Bryson) and its bound x 1.5
-U_BOUND_FACTOR = 1.5  # event inputs are clipped at this many acceptable excursions
+# acceptable inputs (Bryson), derived per gait (``input_scales``): the placement that moves
+# Raibert's neutral point (v T_s / 2 ahead of the hip) as a ``NEUTRAL_SPEED_CHANGE`` change of
+# speed would, as an angle of the landing leg; the push-off as ``PUSH_FRACTION`` of the stance
+# leg's own length excursion
+NEUTRAL_SPEED_CHANGE = 0.1  # fraction of the gait's speed
+PUSH_FRACTION = 0.2  # of the stance leg's (toe to hip) length excursion over the stance
+U_BOUND_BACK = 2.0  # the bound of a backward placement, in acceptable excursions
+U_BOUND_FACTOR = 2.0  # event inputs are clipped at this many acceptable excursions
 FD_STEP_X = (0.02, 0.003)  # central-difference steps of the apex state: m/s, m
 FD_STEP_U = (0.01, 0.002)  # of the inputs: rad, m
 SETTLE_STRIDES = 20  # strides of the closed loop to reach its steady cycle (operating point)
@@ -130,16 +135,23 @@ class _Probe:
     def apex_map(self, snap: tuple[Any, ...], dx: Array, u: Array) -> Array | None:
         """The next apex state from the snapshot's apex shifted by ``dx`` (N_X,: m/s of
         forward speed, m of height, applied to the whole robot) with this stride's inputs
-        ``u`` (N_U,); None on a fall."""
+        held at ``u`` (N_U,; the event feedback off for the stride); None on a fall."""
         self.restore(snap)
         d = self.loop.d
         d.qvel[0] += dx[0]
         d.qpos[1] += dx[1]
         mujoco.mj_forward(self.loop.m, d)
+        c = self.loop.ctl.consts
+        k_event, u_ff = c.k_event.copy(), c.u_ff.copy()
+        c.k_event[:] = 0.0
+        c.u_ff[:] = u
         self.loop.ctl.state.u[:] = u
-        if not self.to_apex():
-            return None
-        return self.loop.ctl.apex_state
+        try:
+            if not self.to_apex():
+                return None
+            return self.loop.ctl.apex_state
+        finally:
+            c.k_event[:], c.u_ff[:] = k_event, u_ff
 
 
 def linearise(probe: _Probe) -> tuple[Array, Array, Array, Array]:
@@ -167,7 +179,19 @@ def linearise(probe: _Probe) -> tuple[Array, Array, Array, Array]:
     return a, b, x0, u0
 
 
-def lqr_gain(a: Array, b: Array, speed: float) -> Array:
+def input_scales(table: Any, model: Any, speed: float) -> tuple[float, float]:
+    """Acceptable event inputs (rad of landing-leg angle, m of push-off) of a gait: the
+    module's ``NEUTRAL_SPEED_CHANGE`` and ``PUSH_FRACTION`` rules on the reference stride."""
+    k_lo = int(round(table.stance / table.dtau))
+    hip, _, _ = model.point("hip", table.q)
+    toe_w, _, _ = model.point("toe_w", table.q[-2:-1])
+    leg_td = float(np.hypot(*(toe_w[0] - hip[-2])))
+    place = NEUTRAL_SPEED_CHANGE * speed * table.stance / (2.0 * leg_td)
+    length = np.hypot(*(hip[: k_lo + 1] - table.q[: k_lo + 1, :2]).T)
+    return place, PUSH_FRACTION * float(length.max() - length.min())
+
+
+def lqr_gain(a: Array, b: Array, speed: float, u_scale: tuple[float, float]) -> Array:
     """K (N_U, N_X + 1) on [x - x*, z] from the apex map (A, B) with the speed integral, by the
     discrete algebraic Riccati equation with Bryson's weights."""
     n = a.shape[0]
@@ -177,7 +201,7 @@ def lqr_gain(a: Array, b: Array, speed: float) -> Array:
     ba = np.vstack([b, c @ b])
     v_tol = SPEED_TOL * speed
     q = np.diag(1.0 / np.array([v_tol, HEIGHT_TOL_M, v_tol * INTEGRAL_STRIDES]) ** 2)
-    r = np.diag(1.0 / np.array([PLACE_MAX_RAD, PUSH_MAX_M]) ** 2)
+    r = np.diag(1.0 / np.array(u_scale) ** 2)
     p = scipy.linalg.solve_discrete_are(aa, ba, q, r)
     return np.linalg.solve(r + ba.T @ p @ ba, ba.T @ p @ aa)
 
@@ -198,20 +222,22 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
     speed = float(cv[0, 0])
     base = derive_gains(table.stance, table.stride - table.stance,
                         model.total_mass * model.params.g, speed)
-    u_max = (U_BOUND_FACTOR * PLACE_MAX_RAD, U_BOUND_FACTOR * PUSH_MAX_M)
+    u_scale = input_scales(table, model, speed)
+    u_max = (U_BOUND_FACTOR * u_scale[0], U_BOUND_FACTOR * u_scale[1])
+    u_min = (-U_BOUND_BACK * u_scale[0], -U_BOUND_FACTOR * u_scale[1])
     record: dict[str, Any] = {"passes": []}
     # pass 1: at the first apex, no event feedback
-    gains = TrackerGains(**{**base.__dict__, "u_max": u_max})
+    gains = TrackerGains(**{**base.__dict__, "u_min": u_min, "u_max": u_max})
     probe = _Probe(robot, traj, gains, loop_class)
     if not probe.to_apex():
         raise RuntimeError("event gains: no first apex")
     a, b, x0, u0 = linearise(probe)
-    k = lqr_gain(a, b, base.v_target)
+    k = lqr_gain(a, b, base.v_target, u_scale)
     record["passes"].append(_pass_record(a, b, k, x0, u0))
     x_ref, u_ff = np.array([base.v_target, x0[1]]), u0
     # pass 2: the closed loop with that gain to its steady cycle, linearised there
     for _ in range(2):
-        gains = TrackerGains(**{**base.__dict__, "u_max": u_max, "k_event": _tup(k),
+        gains = TrackerGains(**{**base.__dict__, "u_min": u_min, "u_max": u_max, "k_event": _tup(k),
                                 "x_ref": tuple(x_ref), "u_ff": tuple(u_ff)})
         probe = _Probe(robot, traj, gains, loop_class)
         xs, us = [], []
@@ -225,12 +251,35 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
         # linearise at the steady apex with the inputs held at their steady values
         probe.loop.ctl.state.u[:] = u_op
         a, b, _, _ = linearise(probe)
-        k = lqr_gain(a, b, base.v_target)
+        k = lqr_gain(a, b, base.v_target, u_scale)
         x_ref, u_ff = np.array([base.v_target, x_op[1]]), u_op
         record["passes"].append(_pass_record(a, b, k, x_op, u_op))
-    record.update(k_event=_tup(k), x_ref=list(map(float, x_ref)),
-                  u_ff=list(map(float, u_ff)), u_max=list(u_max), speed_ref_liftoff=speed)
+    record.update(u_scale=list(u_scale), k_event=_tup(k), x_ref=list(map(float, x_ref)),
+                  u_ff=list(map(float, u_ff)), u_min=list(u_min), u_max=list(u_max),
+                  speed_ref_liftoff=speed)
     return record
+
+
+def _liftoff_speed(robot: str, traj: GaitTrajectory) -> float:
+    """m/s: the reference's forward COM speed at lift-off (the flight's speed)."""
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.model import Biped
+
+    model = Biped(robot)
+    table = StrideTable.from_trajectory(traj, model)
+    k_lo = int(round(table.stance / table.dtau))
+    _, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
+    return float(cv[0, 0])
+
+
+def event_gains_note(robot: str, traj: GaitTrajectory) -> str:
+    """Why ``event_gains`` gave ``traj`` no event feedback ('' when it did or is not cached)."""
+    key = f"{robot}-{gait_sha256(traj.spec)[:32]}-{_code_digest()}-v{CACHE_VERSION}"
+    path = cache_dir() / "event_gains" / f"{key}.json"
+    try:
+        return str(json.loads(path.read_text()).get("failed", ""))
+    except (OSError, ValueError):
+        return ""
 
 
 def _tup(k: Array) -> tuple[tuple[float, ...], ...]:
@@ -253,7 +302,9 @@ def _pass_record(a: Array, b: Array, k: Array, x: Array, u: Array) -> dict[str, 
 def event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
                 use_cache: bool = True) -> TrackerGains:
     """The tracker's gains for ``traj`` on ``robot``: ``derive_gains`` plus the event gains of
-    ``compute_event_gains``, from the cache when it holds this gait and code."""
+    ``compute_event_gains``, from the cache when it holds this gait and code. A gait whose
+    closed loop falls during the procedure (a gait with a tangential landing, such as the
+    ``consistent`` ones) gets no event feedback; ``event_gains_note`` says why."""
     key = f"{robot}-{gait_sha256(traj.spec)[:32]}-{_code_digest()}-v{CACHE_VERSION}"
     path = cache_dir() / "event_gains" / f"{key}.json"
     rec = None
@@ -263,7 +314,13 @@ def event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
         except (OSError, ValueError):
             rec = None
     if rec is None:
-        rec = compute_event_gains(robot, traj, loop_class)
+        try:
+            rec = compute_event_gains(robot, traj, loop_class)
+        except RuntimeError as err:  # a gait the closed loop cannot hold: no event feedback
+            rec = {"failed": str(err), "k_event": np.zeros((N_U, N_X + 1)).tolist(),
+                   "x_ref": [0.0] * N_X, "u_ff": [0.0] * N_U,
+                   "u_min": [0.0, 0.0], "u_max": [0.0, 0.0],
+                   "speed_ref_liftoff": _liftoff_speed(robot, traj)}
         if use_cache:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -279,4 +336,4 @@ def event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
                         model.total_mass * model.params.g, float(rec["speed_ref_liftoff"]))
     return TrackerGains(**{**base.__dict__, "k_event": _tup(np.asarray(rec["k_event"])),
                            "x_ref": tuple(rec["x_ref"]), "u_ff": tuple(rec["u_ff"]),
-                           "u_max": tuple(rec["u_max"])})
+                           "u_min": tuple(rec["u_min"]), "u_max": tuple(rec["u_max"])})

@@ -76,7 +76,7 @@ class ClosedLoop:
     """
 
     def __init__(
-        self, robot: str, gait: str | GaitTrajectory = "consistent",
+        self, robot: str, gait: str | GaitTrajectory = "collocated",
         controller_factory: ControllerFactory | None = None, compiled: bool = True,
         scenario: Scenario | None = None,
     ) -> None:
@@ -243,7 +243,7 @@ class ClosedLoop:
 
 def simulate(
     robot: str,
-    gait: str | GaitTrajectory = "consistent",
+    gait: str | GaitTrajectory = "collocated",
     strides: int = 20,
     push: Push | None = None,
     seed: int | None = None,
