@@ -78,12 +78,12 @@ def test_slaving_and_swap(robot):
 #   (tested at <= 1.5 N m, 0.5 N, 0.5 N m: well below the sizes between the points, so a file
 #   that no longer reproduced the solver's motion fails);
 # - on a 0.25 ms grid, between the collocation points, the Hermite-Simpson motion itself (its
-#   quadratic accelerations are not the dynamics' exact ones, an O(h^3) error of the 14 + 10
-#   intervals): toe moment 4.9 / 4.7 N m (1.9 / 1.7 % of the 253 / 272 N m peak joint torques),
+#   quadratic accelerations are not the dynamics' exact ones, the interpolation error of the
+#   14 + 10 intervals): toe moment 4.9 / 4.7 N m (1.9 / 1.7 % of the 253 / 272 N m peak joint torques),
 #   flight force 36 / 20 N (5 % / 2 % of body weight, just after lift-off), flight moment
 #   3.2 / 28.7 N m (tested at <= 8 N m, 55 N, 45 N m: the measured values with a margin of 1.5
 #   for a re-solve's local-minimum changes; tightening them needs more intervals, the residual
-#   falling as h^3, docs/design.md, section 4).
+#   falling at order 2.3-2.6 with them, docs/design.md, section 4).
 # Both sides of the impact: the landing toe's velocity just before touchdown is the designed
 # (0, -U) (to the solver's constraint tolerance plus the splines' end error, measured 2.4e-5
 # m/s), the new support toe is at rest after it (measured 4e-6 m/s), and the body's linear
