@@ -89,7 +89,7 @@ print(f"total mass {mujoco.mj_getTotalmass(m):.1f} kg, timestep {m.opt.timestep}
 # %%
 from biped_mj.sim.rollout import simulate  # noqa: E402
 
-ro = simulate(ROBOT, "consistent", strides=STRIDES, seed=0, progress=False)
+ro = simulate(ROBOT, "collocated", strides=STRIDES, seed=0, progress=False)
 s = ro.summary
 print(f"fell: {s['fell']} {s['fall_reason']}; strides {s['strides_completed']}, "
       f"{s['sim_steps']} steps of 1 ms in {s['sim_wall_time_s']:.3f} s of wall time")

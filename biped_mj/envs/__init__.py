@@ -1,7 +1,7 @@
 """Gymnasium environments of the two running bipeds (optional: ``pip install 'biped_mj[gym]'``).
 
 Importing this package registers ``biped_mj/RobotI-v0`` and ``biped_mj/RobotII-v0``
-(``BipedRunEnv`` with ``robot`` "I" or "II", gait "consistent"); ``import biped_mj`` alone does
+(``BipedRunEnv`` with ``robot`` "I" or "II", gait "collocated"); ``import biped_mj`` alone does
 not import it, nor Gymnasium. Without importing it first, ``gymnasium.make`` also takes
 ``"biped_mj.envs:biped_mj/RobotI-v0"``. Spaces, reward and episode ends:
 ``biped_mj.envs.run_env``.
@@ -27,6 +27,6 @@ for _robot, _env_id in ENV_IDS.items():
         gymnasium.register(
             id=_env_id,
             entry_point="biped_mj.envs.run_env:BipedRunEnv",
-            kwargs={"robot": _robot, "gait": "consistent"},
+            kwargs={"robot": _robot, "gait": "collocated"},
             max_episode_steps=None,  # the environment truncates itself (max_steps)
         )

@@ -50,6 +50,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from biped_mj.params import check_robot
+from biped_mj.sim.eventgains import event_gains
 from biped_mj.sim.rollout import ClosedLoop
 from controllers.base import FLIGHT, STANCE
 from controllers.tracker import RunningTracker
@@ -108,7 +109,7 @@ class BipedRunEnv(gym.Env[Array, Array]):
     def __init__(
         self,
         robot: str = "I",
-        gait: str = "consistent",
+        gait: str = "collocated",
         frame_skip: int = 1,
         max_steps: int = 5000,
         render_mode: str | None = None,
@@ -235,7 +236,8 @@ class TrackerPolicy:
     def __init__(self, env: gym.Env[Array, Array]) -> None:
         self.env: BipedRunEnv = env.unwrapped  # type: ignore[assignment]
         loop = self.env.loop
-        self.tracker = RunningTracker(loop.model, loop.table, self.env.limits)
+        gains = event_gains(self.env.robot, loop.traj, ClosedLoop)  # simulate's own gains
+        self.tracker = RunningTracker(loop.model, loop.table, self.env.limits, gains)
         self._episode = -1
 
     def __call__(self, obs: Array | None = None) -> Array:

@@ -229,9 +229,12 @@ def _steps(su, v, log, c, st, sn, vi, vf, n_stop, stride_stop, room):  # noqa: A
             elif ev == 3:
                 half = 0.5 * (su.stance_ref if stride == 0 else vf[LAST_STANCE])
                 t_ev = vf[T_TOUCHDOWN] + half
-            if t_ev >= 0.0:  # the window rounded to whole steps (half a step early)
-                sn.push_window[p, 0] = t_ev + su.push_offset[p] - 0.5 * su.timestep
-                sn.push_window[p, 1] = sn.push_window[p, 0] + su.push_duration[p]
+            if t_ev >= 0.0:  # the window in whole steps: from the step nearest its start
+                # (edges half a step off the grid), as many steps as its duration rounds to
+                k0 = math.floor((t_ev + su.push_offset[p]) / su.timestep + 0.5)
+                n_on = math.floor(su.push_duration[p] / su.timestep + 0.5)
+                sn.push_window[p, 0] = (k0 - 0.5) * su.timestep
+                sn.push_window[p, 1] = (k0 + n_on - 0.5) * su.timestep
         for p in range(su.push_stride.size):
             v.xfrc_applied[su.push_body[p], 0] = 0.0
             v.xfrc_applied[su.push_body[p], 2] = 0.0
