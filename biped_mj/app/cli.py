@@ -102,7 +102,11 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
 
 def _cmd_gait(args: argparse.Namespace) -> None:
-    from biped_mj.app.commands import family_cmd, optimize_cmd
+    from biped_mj.app.commands import family_cmd, optimize_cmd, springs_cmd
+
+    if args.action == "springs":
+        springs_cmd(robot=args.robot, out=args.out)
+        return
 
     if args.action == "family":
         if args.speeds is None:
@@ -116,7 +120,8 @@ def _cmd_gait(args: argparse.Namespace) -> None:
     optimize_cmd(robot=args.robot, start=args.start, out=args.out, quick=args.quick,
                  overwrite_builtin=args.overwrite_builtin, method=args.method,
                  speed=args.speed, stance=args.stance, flight=args.flight,
-                 free_timing=args.free_timing, touchdown_speed=args.touchdown_speed)
+                 free_timing=args.free_timing, touchdown_speed=args.touchdown_speed,
+                 springs=args.springs)
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
@@ -189,15 +194,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("gait", _cmd_gait, "gait tools: `gait optimize` regenerates a consistent gait, "
              "`gait family` solves collocated gaits over a range of speeds")
-    sp.add_argument("action", choices=("optimize", "family"),
+    sp.add_argument("action", choices=("optimize", "family", "springs"),
                     help="optimize: one gait file; family: collocated gaits by continuation in "
-                    "speed (free timing) into the directory --out")
+                    "speed (free timing) into the directory --out; springs: the knee-spring "
+                    "study at 2 m/s (co-designed spring and gait, E_abs against stiffness, "
+                    "where the energy goes) into the directory --out")
     robot_arg(sp)
     sp.add_argument("--from", dest="start", default="paper",
                     help="starting gait: paper or a gait JSON file")
     sp.add_argument("--out", required=True, type=_path,
                     help="optimize: the .json gait file to write (never the built-in one unless "
-                    "--overwrite-builtin); family: " + out_dir_help)
+                    "--overwrite-builtin); family, springs: " + out_dir_help)
     sp.add_argument("--speeds", default=None,
                     help="family: speeds, m/s, START:STOP:STEP or v1,v2,... (e.g. 1.5:4.5:0.25)")
     sp.add_argument("--method", choices=("shooting", "collocation"), default="shooting",
@@ -214,6 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "are the initial guess)")
     sp.add_argument("--touchdown-speed", type=float, default=None,
                     help="collocation: downward speed of the landing toe, m/s (default 0.4)")
+    sp.add_argument("--springs", action="store_true",
+                    help="collocation: co-design a parallel knee spring with the stride "
+                    "(stiffness and rest free within biped_mj.gait.springs.spring_bounds; the "
+                    "cost is the motors' E_abs); the gait file records the spring")
     sp.add_argument("--overwrite-builtin", action="store_true",
                     help="allow --out inside the package's built-in gait directory: the "
                     "maintainers' way to regenerate the shipped gait, e.g. --out "

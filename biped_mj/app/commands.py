@@ -155,10 +155,11 @@ def optimize_cmd(
     robot: str, start: str, out: str | os.PathLike[str], quick: bool = False,
     overwrite_builtin: bool = False, method: str = "shooting", speed: float | None = None,
     stance: float | None = None, flight: float | None = None, free_timing: bool = False,
-    touchdown_speed: float | None = None,
+    touchdown_speed: float | None = None, springs: bool = False,
 ) -> Path:
     """``biped-mj gait optimize``: write the consistent gait of ``robot`` to the .json file
-    ``out`` (atomically).
+    ``out`` (atomically). ``springs`` (collocation only): the knee spring's stiffness and rest
+    co-designed with the stride (``gait.codesign``); the file records the spring.
 
     The package's built-in gaits (``gait.spec.GAIT_DIR``) are data that every run uses: an
     ``out`` inside that directory is refused unless ``overwrite_builtin`` (the maintainers'
@@ -180,10 +181,12 @@ def optimize_cmd(
 
     if method == "collocation":
         return _collocation_cmd(robot, start, path, speed, stance, flight, free_timing,
-                                touchdown_speed)
-    if any(x is not None for x in (speed, stance, flight, touchdown_speed)) or free_timing:
-        raise ValueError("--speed, --stance, --flight, --free-timing and --touchdown-speed "
-                         "need --method collocation")
+                                touchdown_speed, springs)
+    if any(x is not None for x in (speed, stance, flight, touchdown_speed)) or free_timing or (
+        springs
+    ):
+        raise ValueError("--speed, --stance, --flight, --free-timing, --touchdown-speed and "
+                         "--springs need --method collocation")
     x0 = opt.starting_knots(robot, start)
     if opt.ROBOT_METHOD[robot] == "slsqp":
         res = opt.optimize_gait_slsqp(
@@ -211,8 +214,10 @@ def optimize_cmd(
 def _collocation_cmd(
     robot: str, start: str, path: Path, speed: float | None, stance: float | None,
     flight: float | None, free_timing: bool, touchdown_speed: float | None,
+    springs: bool = False,
 ) -> Path:
-    """``biped-mj gait optimize --method collocation``: solve and write the gait file."""
+    """``biped-mj gait optimize --method collocation [--springs]``: solve and write the gait
+    file (with ``springs``, the knee spring co-designed and recorded in the file)."""
     from dataclasses import replace
 
     from biped_mj.gait import collocation as col
@@ -225,23 +230,56 @@ def _collocation_cmd(
             raise ValueError(f"--{key.replace('_', '-')} {v!r} must be a number > 0")
     settings = replace(col.Settings(), free_timing=free_timing,
                        **{k: v for k, v in given.items() if v is not None})
-    res = col.optimize_collocation(robot, start, settings)
+    spring_res = None
+    if springs:
+        from biped_mj.gait.codesign import optimize_springs
+
+        spring_res = optimize_springs(robot, start, settings)
+        res = spring_res.stride
+    else:
+        res = col.optimize_collocation(robot, start, settings)
     if not res.success:
         raise ValueError(f"robot {robot}: collocation did not converge ({res.status}, "
                          f"{res.iterations} iterations, constraint violation "
                          f"{res.constraint_violation:.2g}); nothing written")
-    spec = col.to_gait_spec(res)
+    if spring_res is not None:
+        from biped_mj.gait.codesign import spring_gait_spec
+
+        spec = spring_gait_spec(spring_res)
+    else:
+        spec = col.to_gait_spec(res)
     spec.extra["method"] = (
         f"collocation from {start!r} (`biped-mj gait optimize --robot {robot} --method "
-        f"collocation --from {start}`)"
+        f"collocation --from {start}{' --springs' if springs else ''}`)"
     )
     save_gait(spec, path)
     print(
         f"robot {robot}: collocated gait -> {path} in {res.seconds:.1f} s ({res.iterations} "
         f"iterations); E_abs {res.e_abs:.1f} J per stride, stance {res.stance:.3f} s, flight "
         f"{res.flight:.3f} s, {res.speed:.2f} m/s, touchdown {settings.touchdown_speed:g} m/s"
+        + ("" if spring_res is None else
+           f"; knee spring {spring_res.stiffness:.4g} {'N m/rad' if robot == 'I' else 'N/m'}, "
+           f"rest {spring_res.rest:.4g} {'rad' if robot == 'I' else 'm'} (E_abs: the motors')")
     )
     return path
+
+
+def springs_cmd(robot: str, out: str | os.PathLike[str]) -> dict:
+    """``biped-mj gait springs``: the knee-spring study of ``robot`` at 2 m/s
+    (``analysis.spring_study``: the co-designed spring and gait, the sweep of E_abs against
+    stiffness, the energy breakdowns) into the directory ``out`` (replacing an earlier
+    ``gait springs`` output there)."""
+    check_robot(robot)
+    check_output_dir(out, "gait springs")
+    from biped_mj.analysis.spring_study import spring_study
+
+    with atomic_dir(out, "gait springs") as tmp:
+        result = spring_study(tmp, [robot], progress=lambda m: print(m, flush=True))
+    opt = result["robots"][robot]["optimum"]
+    print(f"robot {robot}: knee spring {opt['stiffness']:.4g} {opt['units'][0]}, rest "
+          f"{opt['rest']:.4g} {opt['units'][1]}: the motors' E_abs {opt['e_abs_J_per_stride']:.1f}"
+          f" J per stride -> {out}")
+    return result
 
 
 FAMILY_STEP_S = 3e-3  # breakpoint spacing of the family's gait files away from touchdown

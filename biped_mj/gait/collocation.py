@@ -58,6 +58,12 @@ ranges at every point, joint torques within ``torque_fraction`` of ``params.Actu
 J per metre with a free speed) through positive and negative power slacks p+ - p- = tau omega,
 p+, p- >= 0, plus ``effort_weight`` int sum_j (tau_j / s_j)^2 dt (s_j 150 N m, 1500 N), both by
 Simpson's rule on the collocation points.
+
+Knee springs (``Settings.springs``; ``biped_mj.gait.codesign``): the dynamics rows read
+A^T [0, tau + tau_s(q; k, rest)] with tau_s the parallel knee spring's torque
+(``casadi_model.CasadiBiped.knee_spring``), so ``tau`` (the cost's power, the torque bounds,
+the effort) is the motors' share; the stiffness k and rest are two more decision variables
+(bounds ``springs.spring_bounds``), or k is fixed and the rest free.
 """
 
 from __future__ import annotations
@@ -72,6 +78,7 @@ from numpy.typing import NDArray
 from biped_mj.gait.casadi_model import N_RED, CasadiBiped
 from biped_mj.gait.optimize import Bounds
 from biped_mj.gait.spec import GaitSpec, cycle_channels
+from biped_mj.gait.springs import spring_bounds
 from biped_mj.params import PARAMS, check_robot
 from biped_mj.robot.model import N_JOINT, col
 
@@ -109,6 +116,11 @@ class Settings:
     jerk_scale: float = 0.06  # s: int (0.06 s da/dt / 50)^2 dt per unit
     force_rate_scale: float = 0.06  # s: int (0.06 s dF/dt / body weight)^2 dt per unit
     bounds: Bounds = COLLOCATION_BOUNDS
+    # knee-spring co-design (``springs.spring_bounds``): None, no spring; "codesign", stiffness
+    # and rest free within the bounds; a number, that stiffness (N m/rad or N/m) with the rest
+    # free. ``tau`` is then the motors' torque: the total minus the spring's.
+    springs: str | float | None = None
+    spring_start: tuple[float, float] | None = None  # initial (stiffness, rest); None: mid-range
     max_iter: int = 500
     # iterations of the first stage (nearest consistent gait to the guess). From ``paper`` at
     # 2 m/s (fixed timing), iterations of both stages: 40 -> 294 (I) / 256 (II), 60 -> 208 /
@@ -372,6 +384,20 @@ class CollocationProblem:
             speed, self._i_v = b.var("speed", 1, st.speed, 1.0, *st.speed_range)
         else:
             speed, self._i_v = ca.DM(st.speed), None
+        self._i_spring = None
+        k_spring = r_spring = 0.0
+        if st.springs is not None:  # stiffness, rest: decision variables (module docstring)
+            (k_lo, k_hi), (r_lo, r_hi) = spring_bounds(self.robot)
+            if st.springs != "codesign":
+                if isinstance(st.springs, str) or not k_lo <= st.springs <= k_hi:
+                    raise ValueError(f"springs = {st.springs!r}; allowed: None, 'codesign' or "
+                                     f"a stiffness in [{k_lo:g}, {k_hi:g}]")
+                k_lo = k_hi = float(st.springs)
+            k0, r0 = st.spring_start or (0.5 * (k_lo + k_hi), 0.5 * (r_lo + r_hi))
+            k0 = k_lo if k_lo == k_hi else float(np.clip(k0, k_lo, k_hi))
+            k_spring, sl_k = b.var("k_spring", 1, k0, max(k_hi, 1.0), k_lo, k_hi)
+            r_spring, sl_r = b.var("rest_spring", 1, np.clip(r0, r_lo, r_hi), 0.1, r_lo, r_hi)
+            self._i_spring = (sl_k, sl_r)
         self.t_nom, self.phase, self.node = point_times(st.stance, st.flight, n_s, n_f)
         n_pt = len(self.t_nom)
         self._slices: dict[str, list[slice | None]] = {
@@ -447,7 +473,11 @@ class CollocationProblem:
         i_lo = node_idx[n_s]
         for i in range(n_pt):
             q, v, a, tau, f = pts_q[i], pts_v[i], pts_a[i], pts_tau[i], pts_f[i]
-            b.eq(self.f_dyn(q, v, a, tau, f), dyn_scale, tag=f"dynamics {i}")
+            tau_total = tau  # the motors' torque, plus the knee spring's if there is one
+            if st.springs is not None:
+                tau_total = tau + self.cm.knee_spring(ca.DM(self.cm.Z) @ q, k_spring,
+                                                      r_spring)[0]
+            b.eq(self.f_dyn(q, v, a, tau_total, f), dyn_scale, tag=f"dynamics {i}")
             b.eq(pts_pp[i] - pts_pn[i] - tau * (rate_map @ v), 100.0, tag="power")
             pts = self.f_points(q)
             stance = self.phase[i] == 0
