@@ -79,8 +79,8 @@ def test_slaving_and_swap(robot):
 #   that no longer reproduced the solver's motion fails);
 # - on a 0.25 ms grid, between the collocation points, the Hermite-Simpson motion itself (its
 #   quadratic accelerations are not the dynamics' exact ones, the interpolation error of the
-#   14 + 10 intervals): toe moment 4.9 / 4.7 N m (1.9 / 1.7 % of the 253 / 272 N m peak joint torques),
-#   flight force 36 / 20 N (5 % / 2 % of body weight, just after lift-off), flight moment
+#   14 + 10 intervals): toe moment 4.9 / 4.7 N m (1.9 / 1.7 % of the 253 / 272 N m peak joint
+#   torques), flight force 36 / 20 N (5 % / 2 % of body weight, just after lift-off), flight moment
 #   3.2 / 28.7 N m (tested at <= 8 N m, 55 N, 45 N m: the measured values with a margin of 1.5
 #   for a re-solve's local-minimum changes; tightening them needs more intervals, the residual
 #   falling at order 2.3-2.6 with them, docs/design.md, section 4).
@@ -198,7 +198,9 @@ def test_coarse_collocation_converges(robot):
     from biped_mj.gait.collocation import Settings, optimize_collocation, to_gait_spec
     from biped_mj.gait.trajectory import GaitTrajectory
 
-    res = optimize_collocation(robot, "paper", Settings(n_stance=8, n_flight=6))
+    # 40 tracking iterations: 148 iterations of both stages on this coarse grid, against 268
+    # at the default 60 (tuned on the default grid; the counts are chaotic in the settings)
+    res = optimize_collocation(robot, "paper", Settings(n_stance=8, n_flight=6, track_iter=40))
     assert res.success, res.status
     assert res.constraint_violation <= 1e-6
     GaitTrajectory(to_gait_spec(res), robot)  # validates through the common pipeline
