@@ -93,7 +93,8 @@ class RunningTracker:
         self.fast = FastPath(model)
         k_lo = int(round(table.stance / table.dtau))
         _, cv, _ = model.whole_body(table.q[k_lo], table.qd[k_lo])
-        c_td, _, _ = model.whole_body(table.q[-2], table.qd[-2])
+        # the reference COM at touchdown by the kernel's own arithmetic (its flight prediction)
+        c_td, _ = self.fast.com_state(table.q[-2], table.qd[-2])
         self.gains = gains or derive_gains(
             table.stance, table.stride - table.stance, model.total_mass * model.params.g,
             float(cv[0, 0]))
@@ -129,7 +130,7 @@ class RunningTracker:
             place_dir=self._toe_direction(self._leg_length(table.q[-2]), 0.0),
             push_dir=self._push_direction(),
             limits=np.asarray(limits, dtype=float).copy(),
-            h_ref_touchdown=float(c_td[0, 1] - table.q[k_lo, 1]), g=float(model.params.g),
+            h_ref_touchdown=float(c_td[1] - table.q[k_lo, 1]), g=float(model.params.g),
             stance=float(table.stance), stride=float(table.stride),
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega, blend_time=float(g.blend_time),
             f_on=float(g.f_on), f_off=float(g.f_off), min_flight=float(g.min_flight),

@@ -681,7 +681,7 @@ def test_help_shows_defaults_version_and_seed(capsys: pytest.CaptureFixture[str]
     for command in ("run", "analyze", "stability", "all", "report", "gait"):
         assert main([command, "--help"]) == 0
         helps[command] = " ".join(capsys.readouterr().out.split())
-    assert "(default: consistent)" in helps["run"] and "(default: paper)" in helps["analyze"]
+    assert "(default: collocated)" in helps["run"] and "(default: paper)" in helps["analyze"]
     assert "(default: 20)" in helps["run"] and "(default: 0)" in helps["run"]
     assert "(default: renders)" in helps["all"]
     from biped_mj.sim.summary import SETTLE_STRIDES

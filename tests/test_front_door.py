@@ -50,10 +50,10 @@ def test_analyze_and_run_refuse_a_speed_the_breakpoints_contradict(
 # ------------------------------------------------------------- 2. a fallen run's summary
 @pytest.mark.parametrize("robot", ["I", "II"])
 def test_fallen_run_reports_only_the_strides_before_the_fall(robot: str) -> None:
-    # 40 N s upward on the 65 kg robot at stride 2's flight apex: +0.6 m/s vertical, a hop the
-    # tracker cannot land (measured: Robot I falls in stride 4, Robot II in stride 3).
-    ro = simulate(robot, "consistent", strides=8, seed=0, progress=False,
-                  push=Push(stride=2, impulse_x=0.0, impulse_z=40.0))
+    # 80 N s upward on the 65 kg robot at stride 2's flight apex: +1.2 m/s vertical, a hop the
+    # tracker cannot land (measured: both fall within 2 strides; 40 N s both survive).
+    ro = simulate(robot, "collocated", strides=8, seed=0, progress=False,
+                  push=Push(stride=2, impulse_x=0.0, impulse_z=80.0))
     s, a = ro.summary, ro.arrays
     assert s["fell"] and s["strides_completed"] < 8
     assert s["metrics_before_fall"] is True
@@ -88,12 +88,12 @@ def test_short_run_does_not_report_start_strides_as_steady() -> None:
 # --------------------------------------------------------- 3. a complete, rerunnable summary
 def test_summary_records_its_inputs_and_reruns_bit_for_bit() -> None:
     push = Push(stride=1, impulse_x=5.0, impulse_z=0.0)
-    ro = simulate("I", "consistent", strides=3, push=push, seed=3, progress=False)
+    ro = simulate("I", "collocated", strides=3, push=push, seed=3, progress=False)
     s = json.loads(json.dumps(ro.summary))  # what summary.json holds
-    spec = load_gait("consistent", "I")
+    spec = load_gait("collocated", "I")
     digest = hashlib.sha256(json.dumps(spec.to_json(), sort_keys=True).encode()).hexdigest()
-    assert s["gait_name"] == "consistent" and s["gait_sha256"] == digest
-    assert Path(s["gait_file"]) == gait_path("consistent", "I").resolve()
+    assert s["gait_name"] == "collocated" and s["gait_sha256"] == digest
+    assert Path(s["gait_file"]) == gait_path("collocated", "I").resolve()
     assert s["push"] == {"stride": 1, "impulse_x": 5.0, "impulse_z": 0.0, "duration": 0.01}
     assert s["seed"] == 3 and s["strides_requested"] == 3
     assert s["controller"] == "RunningTracker"

@@ -76,7 +76,7 @@ class FakeViewer:
 
 @pytest.fixture(scope="module")
 def loop() -> ClosedLoop:
-    return ClosedLoop("I", "consistent")
+    return ClosedLoop("I", "collocated")
 
 
 def _started(loop: ClosedLoop) -> ClosedLoop:

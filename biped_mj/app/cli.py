@@ -235,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("run", _cmd_run, "closed-loop run in MuJoCo: rollout.npz, summary.json")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
+    sp.add_argument("--gait", default="collocated", help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--strides", type=_int_in(1, STRIDES_MAX), default=20, help=strides_help)
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
     sp.add_argument("--push", default=None,
