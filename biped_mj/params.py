@@ -230,10 +230,16 @@ def check_robot(robot: str) -> str:
 
 
 # Named spring models. "none": today's robots. "codesigned": each robot's knee spring from the
-# co-design of spring and gait at 2 m/s (``biped-mj gait optimize --springs``: stiffness and
-# rest optimised with the stride for the motors' E_abs; docs/design.md, section "Knee springs").
+# co-design of spring and stride at 2 m/s, stance 0.267 s, flight 0.2 s (``biped-mj gait
+# springs``, ``biped_mj.gait.codesign``: stiffness and rest optimised with the collocated
+# stride for the motors' E_abs), exactly as the built-in gaits springs_i.json and
+# springs_ii.json record them (docs/springs/springs.json; a test checks they agree).
 SPRING_PRESETS: dict[str, KneeSprings] = {
     "none": KneeSprings(),
+    "codesigned": KneeSprings(
+        knee_stiffness=978.0597263881624, knee_rest=1.2896523958728563,  # N m/rad, rad
+        slide_stiffness=11458.6702665148, slide_rest=0.04020209803554974,  # N/m, m
+    ),
 }
 
 

@@ -195,3 +195,21 @@ def test_computed_torque_with_springs_is_the_motors(robot: str, flight: bool) ->
             gen[2:] += biped.link_torques(tau)[0]
             back = biped.forward_dynamics(q[i], qd[i], gen[None], "flight")[0]
             assert rel_err(back[None], qdd[None]) <= 1e-10
+
+
+def test_codesigned_preset_is_what_the_shipped_spring_gaits_record(robot: str) -> None:
+    """The "codesigned" preset and the built-in springs_<r>.json gaits carry the same spring
+    (the gait file selects the spring model it was designed with); the MJCF of the preset
+    carries it too."""
+    from biped_mj.gait.spec import GAIT_DIR
+    from biped_mj.gait.springs import gait_params
+    from biped_mj.gait.trajectory import load_gait
+
+    spec = load_gait(str(GAIT_DIR / f"springs_{robot.lower()}.json"), robot)
+    preset = SPRING_PRESETS["codesigned"]
+    assert gait_params(spec, robot).springs.for_robot(robot) == preset.for_robot(robot)
+    m = scene_model(robot, with_springs("codesigned"))
+    k, r = preset.for_robot(robot)
+    knee = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "knee_l")
+    assert m.jnt_stiffness[knee] == pytest.approx(k, rel=1e-9)  # 10 digits in the MJCF
+    assert m.qpos_spring[m.jnt_qposadr[knee]] == pytest.approx(r, rel=1e-9)

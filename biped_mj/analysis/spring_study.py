@@ -8,7 +8,7 @@ Files written into a directory (``biped-mj gait springs --out DIR``):
 
 - ``springs.json``: per robot the optimum (stiffness, rest, E_abs by the optimiser's Simpson
   sum and by ``analyze``'s pipeline on the gait file), the co-design bounds, the sweep records
-  and the breakdowns (``EnergyBreakdown.to_json``);
+  (without wall-clock times) and the breakdowns (``EnergyBreakdown.to_json``);
 - ``codesigned_i.json``, ``codesigned_ii.json``: the co-designed gait files (they record their
   spring, so loading them selects the spring model: ``gait.springs.gait_params``);
 - ``springs_sweep.png`` (``spring_figures.spring_sweep_figure``), ``breakdown.md`` (the tables).
@@ -87,7 +87,8 @@ def spring_study(out_dir: Path, robots: Sequence[str] = ROBOTS, settings: Settin
                 "gait_file": path.name,
             },
             "bounds": {"stiffness": [k_lo, k_hi], "rest": [r_lo, r_hi]},
-            "sweep": sweep,
+            # the records without their wall-clock times: the file repeats byte for byte
+            "sweep": [{k: v for k, v in rec.items() if k != "seconds"} for rec in sweep],
             "breakdown": {k: b.to_json() for k, b in breakdowns.items()},
         }
     write_json(out_dir / "springs.json", result)
