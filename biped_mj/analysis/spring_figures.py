@@ -32,7 +32,7 @@ def spring_sweep_figure(sweeps: dict[str, Sequence[dict[str, Any]]],
     (png); failed solves are drawn as crosses on the axis, ``stiffness_max`` (robot -> the
     co-design's upper stiffness bound, same units as the records) as a dotted line."""
     robots = list(sweeps)
-    fig, axes = plt.subplots(1, len(robots), figsize=(5.5 * len(robots), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(robots), figsize=(5.5 * len(robots), 5.2), squeeze=False)
     for ax, robot in zip(axes[0], robots, strict=True):
         (k_unit, k_f), (r_unit, r_f) = _UNITS.get(robot, (("", 1.0), ("", 1.0)))
         recs = sorted(sweeps[robot], key=lambda r: r["stiffness"])
@@ -64,9 +64,10 @@ def spring_sweep_figure(sweeps: dict[str, Sequence[dict[str, Any]]],
             ax2.set_ylabel(f"optimal rest ({r_unit})", color="C2")
             h1, l1 = ax.get_legend_handles_labels()
             h2, l2 = ax2.get_legend_handles_labels()
-            ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center")
+            ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.16), ncol=2)
         else:
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     fig.suptitle("Knee springs: the motors' E_abs against stiffness (direct collocation)")
     fig.tight_layout()
     path = Path(path)
