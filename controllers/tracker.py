@@ -15,18 +15,32 @@ accelerations while the passive coordinates follow physics.
 - In stance the reference is indexed by the toe-to-hip angle psi (hybrid zero dynamics:
   Westervelt, Grizzle and Koditschek, IEEE TAC 2003; for running Chevallereau, Westervelt and
   Grizzle, IJRR 2005); in flight by the clock from lift-off.
-- Events: lift-off at the end of the stance reference; touchdown when the swing toe's contact
-  sensor carries ``touchdown_force``. Legs are relabelled at each touchdown and the stance
-  reference is entered through a cubic blend from the measured output error.
-- Stride to stride: the swing leg's touchdown angle shifts with the forward-velocity error at
-  lift-off (after Raibert, "Legged robots that balance", MIT Press 1986), and the swing toe's
-  target height with the ballistic prediction of the COM height; a swing-toe height servo and
-  a press of an unloaded landing toe time the tangential landing (in the manner of
-  operational-space control: Khatib, IEEE J. Robotics and Automation 3(1), 1987).
+- Contact is what the toe sensors say, with hysteresis (``TrackerGains.f_on``, ``f_off``:
+  from body weight and the sensor's noise, ``controllers.gains``), never a test of the state
+  against an assumed floor: touchdown when the swing toe's force exceeds f_on (after a
+  quarter of the flight); the stance model is pinned at the measured toe while its force has
+  not fallen below f_off; lift-off at the end of the stance reference, or once the toe has
+  unloaded past mid-stance. Legs are relabelled at each touchdown and the stance reference is
+  entered through a cubic blend from the measured output error. Past the nominal touchdown
+  the flight reference goes on at its landing rates (the designed landing's downward toe).
+- Ground force: in pinned stance the computed torque gives the force the floor must supply,
+  affine in the commanded output accelerations; where it leaves the friction cone 0.5 or its
+  normal part falls below ``f_min``, the accelerations take the least change (weighted by
+  ``gains.CONE_PRIORITY``: the arms, then the swing leg give way first, the torso last) that
+  puts it back on the cone (``kernels._cone_project``). Torques are then clipped to the
+  actuator limits.
+- Stride to stride (event-based, after Raibert, "Legged robots that balance", MIT Press 1986,
+  and HZD running, Chevallereau, Westervelt and Grizzle, IJRR 2005): at the flight apex the
+  state x = [forward COM speed, COM apex height] and a speed integral set two inputs, the
+  landing toe's forward placement (an angle of the landing leg) and a push-off extension of
+  the next stance leg, u = u_ff - K [x - x_ref; z], K from a discrete LQR on the closed
+  loop's own apex return map (``biped_mj.sim.eventgains``). In flight x is updated from the
+  ballistic invariants every step, and the swing toe reaches down by the predicted excess of
+  the COM height at the nominal touchdown.
 
-What each mechanism fixed, and the measurements behind each robot's gains: docs/design.md,
-section 5. The whole per-step law is one numba kernel (``controllers.kernels.control_k``);
-``RunningTracker`` builds its constants and state and wraps it for Python callers.
+How each number is derived and what was measured: docs/design.md, section 5. The whole
+per-step law is one numba kernel (``controllers.kernels.control_k``); ``RunningTracker``
+builds its constants and state and wraps it for Python callers.
 """
 
 from __future__ import annotations
