@@ -204,6 +204,8 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
     _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
     vy = qd[1] + dvy
     h = q[1] + dy_com - st.sf[_Y_TOE_LO]  # above the toe that left the ground
+    if st.si[_APEX_DONE] == 0 and vy <= 0.0:
+        _apex(c, st, t, qd[0] + dvx, h)
     left = c.stride - c.stance - (t - st.sf[_T_LIFTOFF])
     if left > 0.0:
         dy = h + vy * left - 0.5 * c.g * left * left - c.h_ref_touchdown
@@ -216,15 +218,14 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
 
 
 @kernel(inline="always")
-def _apex(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: Array) -> None:
-    """The apex of the flight (COM vertical velocity turning down): measure the event state,
-    integrate the speed error, set the event inputs of this stride (the landing leg's angle
-    now, the push-off in the coming stance)."""
-    _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
-    vy = qd[1] + dvy
-    st.x_apex[0] = qd[0] + dvx
-    st.x_apex[1] = q[1] + dy_com - st.sf[_Y_TOE_LO] + vy * vy / (2.0 * c.g)
-    st.sf[_Z_SPEED] += st.x_apex[0] - c.v_target
+def _apex(c: TrackerConsts, st: TrackerState, t: float, vx: float, h: float) -> None:
+    """The apex of the flight (COM vertical velocity turning down; forward COM speed ``vx``
+    m/s, COM height ``h`` m above the toe that left): measure the event state, integrate the
+    speed error, set the event inputs of this stride (the landing leg's placement now, the
+    push-off in the coming stance)."""
+    st.x_apex[0] = vx
+    st.x_apex[1] = h
+    st.sf[_Z_SPEED] += vx - c.v_target
     event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.u)
     st.si[_APEX_DONE] = 1
     st.si[_N_APEX] += 1
@@ -419,10 +420,6 @@ def control_k(
             sf[_Y_TOE_LO] = q[1]
     if si[_PHASE] == FLIGHT:
         sf[_TAU], sf[_TAU_RATE] = c.stance + (t - sf[_T_LIFTOFF]), 1.0
-        if si[_APEX_DONE] == 0:
-            _, _, _, dvy = point_rel(c.dyn.com_terms, q, st.qd_free, True)
-            if st.qd_free[1] + dvy <= 0.0:
-                _apex(c, st, t, q, st.qd_free)
         _flight_update(c, st, t, q, st.qd_free)
         if t - sf[_T_LIFTOFF] > c.min_flight and toe_force[1 - si[_SUPPORT]] > c.f_on:
             _touchdown(st, t)  # the legs are relabelled: the state anew
@@ -461,16 +458,16 @@ def control_k(
     if pinned:
         # the ground force is affine in the commanded accelerations: F = f0 + G cmd
         computed_torque_k(c.dyn, q, qd, c.basis_p[key], c.basis_n[key], cmd, False, gf)
-        gmat, f0 = w[9:11, :8], w[8, 8:10]
-        _ground_force_map(c, key, gmat, w[11, :9])
-        f0[0], f0[1] = gf[0], gf[1]
-        for j in range(8):
-            f0[0] -= gmat[0, j] * cmd[j]
-            f0[1] -= gmat[1, j] * cmd[j]
-        active = _cone_project(c, st, cmd, f0, gmat)
-        if active:
-            si[_CONE] += 1
-            solve_torque_k(c.dyn, c.basis_p[key], c.basis_n[key], cmd, False, gf)
+        if gf[1] < c.f_min or abs(gf[0]) > c.mu * gf[1]:  # outside: project (rare)
+            gmat, f0 = w[9:11, :8], w[8, 8:10]
+            _ground_force_map(c, key, gmat, w[11, :9])
+            f0[0], f0[1] = gf[0], gf[1]
+            for j in range(8):
+                f0[0] -= gmat[0, j] * cmd[j]
+                f0[1] -= gmat[1, j] * cmd[j]
+            if _cone_project(c, st, cmd, f0, gmat):
+                si[_CONE] += 1
+                solve_torque_k(c.dyn, c.basis_p[key], c.basis_n[key], cmd, False, gf)
         sf[_F_T], sf[_F_N] = gf[0], gf[1]
     else:
         computed_torque_k(c.dyn, q, qd, c.basis_p[key], c.basis_n[key], cmd, True, gf)

@@ -18,6 +18,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from biped_mj.gait.trajectory import load_trajectory
+from biped_mj.sim.eventgains import event_gains
 from biped_mj.sim.loop import has_compiled_loop
 from biped_mj.sim.rollout import ClosedLoop, simulate
 from biped_mj.sim.rules import Push, SimulationError
@@ -65,9 +67,10 @@ def test_event_log_grows_past_its_capacity() -> None:
     """The tracker's event log is a fixed array the loop refills between chunks: a run that
     starts with 4 slots logs every lift-off and touchdown of 12 strides, in time order."""
     holder: list[RunningTracker] = []
+    gains = event_gains("II", load_trajectory("collocated", "II"), ClosedLoop)  # simulate's
 
     def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
-        holder.append(_SmallLog(model, table, limits))
+        holder.append(_SmallLog(model, table, limits, gains))
         return holder[-1]
 
     ro = simulate("II", strides=12, seed=0, progress=False, controller_factory=factory)
