@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench clean collocated-gaits
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,12 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/biped-mj bench
+
+# the built-in collocated gaits (biped_mj/gait/builtin/collocated_{i,ii}.json): solved from
+# paper and refined (biped_mj.app.commands.collocated_builtin_cmd); the speed family's are
+# `biped-mj gait family --robot R --speeds 1.5:4.5:0.25 --out DIR --overwrite-builtin`
+collocated-gaits: $(STAMP)
+	$(VENV)/bin/python -c "from biped_mj.app.commands import collocated_builtin_cmd as c; c()"
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -70,27 +70,29 @@ def test_slaving_and_swap(robot):
 # ----------------------------------------------------------------- the shipped gaits, checked
 # independently: the file (gait format version 2: each stride splined on its own, the impact's
 # velocity jump at touchdown) through the spline + inverse-kinematics pipeline, the dynamics
-# from the sympy Lagrangian of tests/paper_reference.py. Two grids, because the residuals have
-# two sources (measured on collocated_i / collocated_ii):
+# from the sympy Lagrangian of tests/paper_reference.py. The shipped files are the stride
+# refined to 28 + 20 intervals (``collocation.REFINED_INTERVALS``). Two grids, because the
+# residuals have two sources (measured on collocated_i / collocated_ii):
 # - at the collocation points, where the solver meets the equations of motion (to its tolerance,
 #   1e-6 scaled: 1e-4 N m), the file's cubic splines through 1 ms breakpoints are all that is
-#   left: toe moment 0.69 / 0.17 N m, flight force 0.23 / 0.19 N, flight moment 0.05 / 0.23 N m
-#   (tested at <= 1.5 N m, 0.5 N, 0.5 N m: well below the sizes between the points, so a file
-#   that no longer reproduced the solver's motion fails);
+#   left: toe moment 0.89 / 0.11 N m, flight force 0.10 / 0.22 N, flight moment 0.07 / 0.13 N m
+#   (tested at <= 1.5 N m, 0.5 N, 0.5 N m: a file that no longer reproduced the solver's motion
+#   fails);
 # - on a 0.25 ms grid, between the collocation points, the Hermite-Simpson motion itself (its
 #   quadratic accelerations are not the dynamics' exact ones, the interpolation error of the
-#   14 + 10 intervals): toe moment 4.9 / 4.7 N m (1.9 / 1.7 % of the 253 / 272 N m peak joint
-#   torques), flight force 36 / 20 N (5 % / 2 % of body weight, just after lift-off), flight moment
-#   3.2 / 28.7 N m (tested at <= 8 N m, 55 N, 45 N m: the measured values with a margin of 1.5
-#   for a re-solve's local-minimum changes; tightening them needs more intervals, the residual
-#   falling at order 2.3-2.6 with them, docs/design.md, section 4).
+#   intervals): toe moment 1.1 / 0.74 N m (0.44 / 0.28 % of the 253 / 267 N m peak joint
+#   torques), flight force 6.8 / 3.0 N (1 % / 0.4 % of body weight, just after lift-off),
+#   flight moment 0.60 / 4.3 N m (tested at <= 2 N m, 10 N, 6.5 N m: the measured values with
+#   a margin of 1.5 for a re-solve's local-minimum changes; on 14 + 10 intervals they were
+#   4.9 / 4.7 N m, 36 / 20 N, 3.2 / 28.7 N m: the residual falls at order 2.3-2.6 with the
+#   intervals, docs/design.md, section 4).
 # Both sides of the impact: the landing toe's velocity just before touchdown is the designed
-# (0, -U) (to the solver's constraint tolerance plus the splines' end error, measured 2.4e-5
+# (0, -U) (to the solver's constraint tolerance plus the splines' end error, measured 1.2e-5
 # m/s), the new support toe is at rest after it (measured 4e-6 m/s), and the body's linear
-# momentum jumps by the impulse the file records (0.83 / 1.56 N s; measured within 5e-4 N s:
+# momentum jumps by the impulse the file records (0.83 / 1.56 N s; measured within 3.1e-4 N s:
 # the 1 ms splines' end slopes; tested at 2e-3 N s).
 POINT_TOE_NM, POINT_FLIGHT_N, POINT_FLIGHT_NM = 1.5, 0.5, 0.5
-FINE_TOE_NM, FINE_FLIGHT_N, FINE_FLIGHT_NM = 8.0, 55.0, 45.0
+FINE_TOE_NM, FINE_FLIGHT_N, FINE_FLIGHT_NM = 2.0, 10.0, 6.5
 TOUCHDOWN_VEL_TOL = 1e-3  # m/s
 IMPULSE_TOL = 2e-3  # N s
 
@@ -124,8 +126,12 @@ def shipped(request):
 
 
 def test_shipped_collocated_gait_dynamics(shipped):
+    from biped_mj.gait.collocation import REFINED_INTERVALS
+
     robot, traj, points, fine = shipped
     assert traj.spec.version == 2
+    c = traj.spec.extra["collocation"]
+    assert (c["n_stance"], c["n_flight"]) == REFINED_INTERVALS
     for (s, gf, toe), lim in ((points, (POINT_TOE_NM, POINT_FLIGHT_N, POINT_FLIGHT_NM)),
                               (fine, (FINE_TOE_NM, FINE_FLIGHT_N, FINE_FLIGHT_NM))):
         st, fl = s.phase == 0, s.phase == 1
@@ -271,7 +277,8 @@ def test_family_gait_file_small_and_energy_reproduced(coarse_family, tmp_path):
     solver's own figure, Simpson's rule on the collocation points, is lower (here, 8 + 6
     intervals, 72.7 J against the motion's 89.3 J: its torques between the points are the
     quadratic interpolants of its decision variables, not the inverse dynamics of its motion;
-    on the default 14 + 10 intervals the gap is a few %, ``test_shipped_energy``)."""
+    on 14 + 10 intervals the gap is a few %, on the shipped 28 + 20 0.1 %,
+    ``test_shipped_energy``)."""
     from biped_mj.analysis.inverse_dynamics import analyze, sample_times, sample_weights
     from biped_mj.app.commands import FAMILY_DECIMALS, FAMILY_STEP_S
     from biped_mj.gait.collocation import to_gait_spec
@@ -293,18 +300,27 @@ def test_family_gait_file_small_and_energy_reproduced(coarse_family, tmp_path):
 
 
 def test_shipped_energy(shipped):
-    """`analyze` on the shipped collocated gait (14 + 10 intervals) against the solver's
-    E_abs (Simpson's rule on the collocation points): measured +0.6 % (I), +1.7 % (II); the
-    gap is the quadrature between the points, so it is one-sided and small at this grid
-    (tested within [0, 4 %])."""
+    """`analyze` on the shipped collocated gait (28 + 20 intervals) against the solver's
+    E_abs (Simpson's rule on the collocation points): measured +0.12 % (I), +0.11 % (II; on
+    14 + 10 intervals +0.6 %, +2.6 %); the gap is the quadrature between the points, so it is
+    one-sided and small (tested within [0, 1 %])."""
     from biped_mj.analysis.inverse_dynamics import analyze
 
     robot, traj, *_ = shipped
     summary = analyze(robot, traj)[1]
     e_solver = traj.spec.extra["cost"]["E_abs_J"]
-    assert 1.0 <= summary["energy_abs_J_per_stride"] / e_solver <= 1.04
+    assert 1.0 <= summary["energy_abs_J_per_stride"] / e_solver <= 1.01
     assert summary["touchdown_impulse_Ns"] == traj.spec.extra["touchdown"]["impulse_Ns"]
     assert summary["gait_format_version"] == 2
+
+
+def test_refine_refuses_bad_interval_counts(coarse_family):
+    from biped_mj.gait.collocation import refine
+
+    _, _, strides = coarse_family
+    for bad in ((1, 6), (8, 2.5), (True, 6)):
+        with pytest.raises(ValueError, match="allowed: an integer >= 2"):
+            refine(strides[2.0], *bad)
 
 
 def test_parse_speeds():

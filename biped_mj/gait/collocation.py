@@ -850,3 +850,39 @@ def solve_warm(robot: str, warm: Stride, settings: Settings, duals: bool = False
     res = pb.solve(guess, warm=warm if duals else None)
     res.seconds = time.perf_counter() - t0
     return res
+
+
+# collocation intervals (stance, flight) of the shipped ``collocated`` gaits: the stride solved
+# on the default 14 + 10 (the solve that ``biped-mj bench`` times) and refined to these. The
+# Hermite-Simpson motion's residual between collocation points falls with the intervals at
+# order 2.3-2.6 (Robot I at 2 m/s, toe moment max 7.0, 4.9, 1.0 N m at 7 + 5, 14 + 10,
+# 28 + 20); from ``paper`` the 28 + 20 problem does not converge for Robot II in 500
+# iterations, from the 14 + 10 stride it takes about 60
+REFINED_INTERVALS = (28, 20)
+
+
+def refine(stride: Stride, n_stance: int, n_flight: int) -> Stride:
+    """``stride`` solved again on ``n_stance`` + ``n_flight`` intervals (same robot, settings,
+    timing and speed; free timing and speed stay free): the guess is the stride's own motion
+    at the new collocation points (``Stride.sample``; torques and ground force interpolated
+    linearly between its points, the impact's velocities and impulse as they are), solved in
+    the two stages of ``CollocationProblem.solve`` (tracking that motion, then the cost)."""
+    for name, n in (("n_stance", n_stance), ("n_flight", n_flight)):
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2:
+            raise ValueError(f"{name} = {n!r}; allowed: an integer >= 2")
+    t0 = time.perf_counter()
+    st = replace(stride.settings, n_stance=int(n_stance), n_flight=int(n_flight),
+                 stance=stride.stance, flight=stride.flight, speed=stride.speed)
+    pb = CollocationProblem(stride.robot, st)
+    t = np.minimum(pb.t_nom, stride.stride)
+    q, v, a = stride.sample(t)
+
+    def interp(y: Array) -> Array:
+        return np.stack([np.interp(t, stride.t, y[:, j]) for j in range(y.shape[1])], axis=1)
+
+    guess = Guess(stance=stride.stance, flight=stride.flight, speed=stride.speed, q=q, v=v,
+                  a=a, tau=interp(stride.tau), force=interp(stride.force),
+                  v_plus=stride.v_plus.copy(), impulse=stride.impulse.copy())
+    res = pb.solve(guess)
+    res.seconds = time.perf_counter() - t0
+    return res
