@@ -205,7 +205,7 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
     vy = qd[1] + dvy
     h = q[1] + dy_com - st.sf[_Y_TOE_LO]  # above the toe that left the ground
     if st.si[_APEX_DONE] == 0 and vy <= 0.0:
-        _apex(c, st, t, qd[0] + dvx, h)
+        _apex(c, st, t, qd[0] + dvx, h + vy * vy / (2.0 * c.g))
     left = c.stride - c.stance - (t - st.sf[_T_LIFTOFF])
     if left > 0.0:
         dy = h + vy * left - 0.5 * c.g * left * left - c.h_ref_touchdown
@@ -220,7 +220,7 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
 @kernel(inline="always")
 def _apex(c: TrackerConsts, st: TrackerState, t: float, vx: float, h: float) -> None:
     """The apex of the flight (COM vertical velocity turning down; forward COM speed ``vx``
-    m/s, COM height ``h`` m above the toe that left): measure the event state, integrate the
+    m/s, COM apex height ``h`` m above the toe that left): measure the event state, integrate the
     speed error, set the event inputs of this stride (the landing leg's placement now, the
     push-off in the coming stance)."""
     st.x_apex[0] = vx

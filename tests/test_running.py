@@ -285,3 +285,17 @@ def test_energy_is_the_integral_of_the_logged_power(run20):
     w_an = analytic_on_trajectory(run20.robot, a)["power"][sel].sum() * dt
     w_mj = p[sel].sum(axis=1).sum() * dt
     assert abs(w_an - w_mj) <= 0.1 * np.abs(p[sel]).sum() * dt
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_unseen_step_up_and_ramp_up_are_run_over(robot):
+    """Contact is the sensors' force, not a floor height: a 2 cm step up at 6 m (about stride 6)
+    and a 2 degree ramp up, neither known to the controller, are run over for 15 strides
+    (the controller built for the flat floor at z = 0 fell at the first landing on them)."""
+    from biped_mj.sim.scenario import Scenario
+
+    for terrain in ({"steps": [{"at_m": 6.0, "height_m": 0.02}]}, {"slope_deg": 2.0}):
+        scenario = Scenario.from_json({"terrain": terrain})
+        s = simulate(robot, "collocated", strides=15, seed=0, progress=False,
+                     scenario=scenario).summary
+        assert not s["fell"], (terrain, s["fall_reason"])
