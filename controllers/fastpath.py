@@ -42,6 +42,12 @@ coordinates: q = T w with T = blockdiag(I_2, A^-1), A = ``Biped.joint_matrix``. 
    generalized forces conjugate to w are [F_x, F_y, toe moment, joint torques], the same
    ``A^-T T_l`` split as ``Biped.joint_torques``), the base force the first two rows.
 
+5. With knee springs (``params.KneeSprings``, ``Biped.spring_joint_torques``) the joint rows
+   are the motors' share: gf[3 + j] - tau_s[j], tau_s = -k (theta - theta_rest) on the knee
+   rows j of ``JOINT_NAMES`` (knee_s, knee_w), theta = A[1:] q[2:]. The springs act on the
+   joints only, so the passive rows, wdd and the base force do not change. With stiffness 0
+   this step is skipped: the torques are bit-identical to the robot without springs.
+
 This is the computation of ``underactuated.output_computed_torque`` (E^T (M (E z + qdd_act)
 + h) = 0 in paper coordinates) written in coordinates where the passive directions are unit
 vectors.
@@ -58,10 +64,11 @@ Why not MuJoCo's own M and qfrc_bias
 ------------------------------------
 After ``mj_step1`` MuJoCo holds its mass matrix and ``qfrc_bias`` for the current state, and the
 same computed torque follows from M qacc + bias = [0; tau] (+ Jc^T lambda with the toe Jacobian
-in stance). The two are the same equations (same rigid bodies, no armature, damping or springs
-in the MJCF). The analytic path is kept because it works in the paper's coordinates, where the
-passive directions (toe rotation, base) are unit vectors, and is the model the tests check
-against the paper.
+in stance). The two are the same equations (same rigid bodies, no armature or damping in the
+MJCF; a knee spring is the knee joint's ``stiffness``/``springref``, MuJoCo's qfrc_spring, the
+same tau_s as step 5). The analytic path is kept because it works in the paper's coordinates,
+where the passive directions (toe rotation, base) are unit vectors, and is the model the tests
+check against the paper.
 """
 
 from __future__ import annotations
@@ -75,7 +82,7 @@ from numpy.typing import NDArray
 from biped_mj.gait.table import StrideTable
 from biped_mj.jit import kernel
 from biped_mj.robot.bridge import Bridge, joint_permutation
-from biped_mj.robot.model import N_COORD, Biped, _TermSet
+from biped_mj.robot.model import JOINT_NAMES, N_COORD, Biped, _TermSet
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -102,6 +109,10 @@ class DynamicsData(NamedTuple):
     ks: IntArray  # slide columns (Robot I: none)
     m_rot: Array  # (11, 12): the constant rotational part of [M_w | h_w]
     t: Array  # (11, 11): q = t @ w
+    knees: IntArray  # (2,): the knee rows of theta (``JOINT_NAMES``: knee_s, knee_w)
+    spring_k: float  # knee spring stiffness (N m/rad, Robot II N/m); 0: no spring
+    spring_rest: float  # knee spring rest (rad, Robot II m)
+    tau_s: Array  # scratch (2,): the knee springs' torques at the last ``dynamics_k`` state
     v_full: Array  # scratch (len(s_ext) * V0,)
     x_top: Array  # scratch (18, 12)
     rm: Array  # scratch (11, 12)
@@ -167,7 +178,8 @@ def hip_angle_k(dd: DynamicsData, q: Array, qd: Array) -> tuple[float, float]:
 
 @kernel(inline="always")
 def dynamics_k(dd: DynamicsData, q: Array, qd: Array) -> Array:
-    """[M_w | h_w] (11, 12) at (q, qd) into the scratch ``dd.rm`` (module docstring)."""
+    """[M_w | h_w] (11, 12) at (q, qd) into the scratch ``dd.rm`` (module docstring), and the
+    knee springs' torques at q into ``dd.tau_s`` (2,) when there are springs."""
     col_e, col_r, ks = dd.col_e, dd.col_r, dd.ks
     n_e = col_e.size
     n_v0 = 4 * n_e + 1
@@ -205,6 +217,13 @@ def dynamics_k(dd: DynamicsData, q: Array, qd: Array) -> Array:
             rm[i, j] = acc
         for j in range(i):
             rm[i, j] = rm[j, i]
+    if dd.spring_k != 0.0:  # tau_s = -k (theta - rest) on the knees, theta = A[1:] q[2:]
+        for a in range(2):
+            row = dd.a_joint[dd.knees[a]]
+            th = 0.0
+            for j in range(9):
+                th += row[j] * q[2 + j]
+            dd.tau_s[a] = -dd.spring_k * (th - dd.spring_rest)
     return rm
 
 
@@ -215,8 +234,10 @@ def computed_torque_k(
 ) -> Array:
     """wdd (11,) that gives the outputs the accelerations ``ydd`` (8,) with the passive rows
     satisfied (stance: base fixed), and the generalized forces M_w wdd + h_w into ``gf``
-    (11,); the outputs' right inverse ``p_mat`` (9, 8) and null vector ``n_vec`` (9,). In
-    stance gf[:2] is the force the floor must put on the pinned toe (N, x forward, y up)."""
+    (11,), its joint rows gf[3:] the motors' torques (the knee springs' share subtracted,
+    module docstring step 5); the outputs' right inverse ``p_mat`` (9, 8) and null vector
+    ``n_vec`` (9,). In stance gf[:2] is the force the floor must put on the pinned toe (N, x
+    forward, y up)."""
     dynamics_k(dd, q, qd)
     return solve_torque_k(dd, p_mat, n_vec, ydd, flight, gf)
 
@@ -263,6 +284,9 @@ def solve_torque_k(
         for j in range(N_COORD + 1):
             a += rm[i, j] * w[j]
         gf[i] = a
+    if dd.spring_k != 0.0:  # the motors supply the total less the knee springs' share
+        for a in range(2):
+            gf[_N_JOINT_W + dd.knees[a]] -= dd.tau_s[a]
     return w[:N_COORD]
 
 
@@ -350,6 +374,11 @@ class FastPath:
             ks=np.asarray(ks, dtype=np.int64),
             m_rot=np.ascontiguousarray(x_rot[:, :N_COORD].T @ x_rot),
             t=t,
+            knees=np.array([JOINT_NAMES.index("knee_s"), JOINT_NAMES.index("knee_w")],
+                           dtype=np.int64),
+            spring_k=float(model.spring_stiffness),
+            spring_rest=float(model.spring_rest),
+            tau_s=np.zeros(2),
             v_full=np.zeros(len(c_a) * n_v),
             x_top=np.zeros((_N_ROWS, N_COORD + 1)),
             rm=np.zeros((N_COORD, N_COORD + 1)),
@@ -431,7 +460,7 @@ class FastPath:
     ) -> tuple[Array, Array]:
         """Joint torques (8,) that give the outputs y = ``outputs`` @ q[2:] (8, 9) the
         accelerations ``ydd`` (8,), and the resulting paper qdd (11,):
-        ``underactuated.output_computed_torque``."""
+        ``underactuated.output_computed_torque`` (with knee springs, the motors' torques)."""
         p_mat, n_vec = self.output_basis(outputs)
         gf = np.empty(N_COORD)
         wdd = computed_torque_k(self.data, np.asarray(q, dtype=float),

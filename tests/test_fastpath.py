@@ -17,8 +17,9 @@ from conftest import random_states, rel_err
 from biped_mj.app.bench import bench_gait, closed_loop_timing
 from biped_mj.gait.table import StrideTable, hip_angle
 from biped_mj.gait.trajectory import load_trajectory
+from biped_mj.params import KneeSprings, with_springs
 from biped_mj.robot.bridge import Bridge
-from biped_mj.robot.model import N_COORD, Biped
+from biped_mj.robot.model import JOINT_NAMES, N_COORD, Biped
 from biped_mj.robot.underactuated import output_computed_torque
 from controllers.fastpath import FastPath, FastTable
 
@@ -119,6 +120,47 @@ def test_output_computed_torque_equals_underactuated(fast: FastPath, phase: str)
         got = [fast.output_computed_torque(q[i], qd[i], h, ydd[i], flight) for i in range(N)]
         for k in (0, 1):  # torques, then qdd
             assert rel_err(np.array([g[k] for g in got]), np.array([r[k] for r in ref])) <= TOL
+
+
+@pytest.mark.parametrize("phase", PHASES)
+def test_sprung_computed_torque_is_the_motors_share(biped: Biped, phase: str) -> None:
+    """With the co-designed knee springs the fast path's torques are the motors':
+    ``underactuated.output_computed_torque`` of the sprung model to TOL (the same arithmetic as
+    without springs plus one product per knee), the unsprung torques less the springs' torques
+    -k (theta - rest) on the two knee rows to TOL, and qdd unchanged (the springs act on the
+    joints only)."""
+    sprung = Biped(biped.robot, with_springs("codesigned"))
+    fast, bare = FastPath(sprung), FastPath(biped)
+    q, qd, _ = random_states(biped.robot, N, seed=73, phase=phase)
+    ydd = np.random.default_rng(74).normal(0.0, 30.0, (N, 8))
+    flight = phase == "flight"
+    knees = [JOINT_NAMES.index("knee_s"), JOINT_NAMES.index("knee_w")]
+    tau_s = sprung.spring_joint_torques(q)
+    assert np.all(np.abs(tau_s[:, knees]) > 0.0)  # the springs do load the knees here
+    for h in _output_sets(biped):
+        ref = [output_computed_torque(sprung, q[i], qd[i], h, ydd[i], flight) for i in range(N)]
+        got = [fast.output_computed_torque(q[i], qd[i], h, ydd[i], flight) for i in range(N)]
+        total = [bare.output_computed_torque(q[i], qd[i], h, ydd[i], flight) for i in range(N)]
+        for k in (0, 1):  # torques, then qdd
+            assert rel_err(np.array([g[k] for g in got]), np.array([r[k] for r in ref])) <= TOL
+        motors, totals = np.array([g[0] for g in got]), np.array([t[0] for t in total])
+        assert rel_err(motors, totals - tau_s) <= TOL
+        assert rel_err(np.array([g[1] for g in got]), np.array([t[1] for t in total])) <= TOL
+
+
+def test_zero_stiffness_is_bit_identical(biped: Biped) -> None:
+    """A spring of stiffness 0 (whatever its rest) is no spring: the fast path's torques and
+    qdd equal the unsprung robot's bit for bit (the spring step is skipped, not added as 0)."""
+    zero = Biped(biped.robot, with_springs(KneeSprings(knee_rest=0.9, slide_rest=0.05)))
+    fast, bare = FastPath(zero), FastPath(biped)
+    q, qd, _ = random_states(biped.robot, N, seed=75, phase="stance")
+    ydd = np.random.default_rng(76).normal(0.0, 30.0, (N, 8))
+    h = biped.joint_matrix[1:]
+    for flight in (False, True):
+        for i in range(N):
+            got = fast.output_computed_torque(q[i], qd[i], h, ydd[i], flight)
+            ref = bare.output_computed_torque(q[i], qd[i], h, ydd[i], flight)
+            assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
 
 
 def test_output_to_joint_equals_solve(fast: FastPath) -> None:

@@ -213,3 +213,29 @@ def test_codesigned_preset_is_what_the_shipped_spring_gaits_record(robot: str) -
     knee = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "knee_l")
     assert m.jnt_stiffness[knee] == pytest.approx(k, rel=1e-9)  # 10 digits in the MJCF
     assert m.qpos_spring[m.jnt_qposadr[knee]] == pytest.approx(r, rel=1e-9)
+
+
+@pytest.mark.parametrize("gait", ["springs", "collocated"])
+def test_closed_loop_has_the_gaits_spring(robot: str, gait: str) -> None:
+    """``--gait springs`` is springs_<r>.json, and a closed loop on it gets the spring the gait
+    records in both its plant (the knee joints' stiffness and springref) and its controller's
+    model; the collocated gait, none. The MJCF writes 10 digits: rel 1e-9."""
+    from biped_mj.gait.spec import GAIT_DIR, gait_path
+    from biped_mj.sim.rollout import ClosedLoop
+
+    if gait == "springs":
+        assert gait_path(gait, robot) == GAIT_DIR / f"springs_{robot.lower()}.json"
+    made: list[Biped] = []
+
+    def factory(model: Biped, table: object, limits: np.ndarray) -> object:
+        made.append(model)
+        return object()  # not run: only the loop's construction is checked
+
+    loop = ClosedLoop(robot, gait, factory, compiled=False)
+    k, r = SPRING_PRESETS["codesigned" if gait == "springs" else "none"].for_robot(robot)
+    assert made[0] is loop.model and loop.model.spring_stiffness == pytest.approx(k, rel=1e-12)
+    assert loop.model.spring_rest == pytest.approx(r, rel=1e-12)
+    for name in ("knee_l", "knee_r"):
+        j = mujoco.mj_name2id(loop.m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        assert loop.m.jnt_stiffness[j] == pytest.approx(k, rel=1e-9)
+        assert loop.m.qpos_spring[loop.m.jnt_qposadr[j]] == pytest.approx(r, rel=1e-9, abs=0.0)

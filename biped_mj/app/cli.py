@@ -19,7 +19,8 @@ class UsageError(Exception):
 
 
 # the --gait names (= gait.spec.gait_names(), not imported: --help stays fast)
-GAIT_NAMES = ("paper, consistent, collocated, collocated@V (the collocated speed family, "
+GAIT_NAMES = ("paper, consistent, collocated, springs (co-designed with a knee spring, which "
+              "the run then has), collocated@V (the collocated speed family, "
               "V = 1.50, 1.75, ..., 4.50 m/s)")
 STRIDES_MAX = 10_000  # = app.commands.STRIDES_MAX (not imported: --help stays fast)
 SEED_MAX = 2**32 - 1  # = app.commands.SEED_MAX

@@ -371,7 +371,7 @@ def save_gait(spec: GaitSpec, path: str | os.PathLike[str]) -> Path:
 # the name ``collocated@V`` (``family_name``) from ``GAIT_DIR / family_file(robot, V)``
 FAMILY_SPEEDS = tuple(1.5 + 0.25 * k for k in range(13))
 FAMILY_PREFIX = "collocated@"
-BUILTIN_NAMES = ("paper", "consistent", "collocated")
+BUILTIN_NAMES = ("paper", "consistent", "collocated", "springs")
 
 
 def family_name(speed: float) -> str:
@@ -400,6 +400,8 @@ def gait_path(name_or_path: str, robot: str) -> Path:
         return GAIT_DIR / f"consistent_{robot.lower()}.json"
     if name_or_path == "collocated":
         return GAIT_DIR / f"collocated_{robot.lower()}.json"
+    if name_or_path == "springs":  # co-designed with a knee spring (the file records it)
+        return GAIT_DIR / f"springs_{robot.lower()}.json"
     if name_or_path.startswith(FAMILY_PREFIX):
         text = name_or_path[len(FAMILY_PREFIX):]
         try:

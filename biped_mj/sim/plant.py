@@ -26,7 +26,7 @@ import math
 import mujoco
 import numpy as np
 
-from biped_mj.params import check_robot
+from biped_mj.params import PARAMS, Params, check_robot
 from biped_mj.robot.mjcf import scene_assets, scene_xml
 from biped_mj.sim.scenario import Scenario, Terrain
 
@@ -62,12 +62,16 @@ def fall_geoms(m: mujoco.MjModel) -> list[str]:
     return names
 
 
-def build_plant(robot: str, scenario: Scenario | None = None) -> mujoco.MjModel:
-    """The compiled plant of ``robot`` under ``scenario`` (None: the nominal one)."""
+def build_plant(
+    robot: str, scenario: Scenario | None = None, params: Params = PARAMS
+) -> mujoco.MjModel:
+    """The compiled plant of ``robot`` under ``scenario`` (None: the nominal one), the scene of
+    ``params`` (``mjcf.scene_model``; its knee springs, if any, are the knee joints'
+    ``stiffness``/``springref``)."""
     check_robot(robot)
     scenario = scenario or Scenario()
-    assets = scene_assets(robot)
-    spec = mujoco.MjSpec.from_string(scene_xml(robot), assets)
+    assets = scene_assets(robot, params)
+    spec = mujoco.MjSpec.from_string(scene_xml(robot, params), assets)
     nominal = spec.compile()
     _add_fall_sensors(spec, fall_geoms(nominal))
     _scale_masses(spec, scenario, nominal)

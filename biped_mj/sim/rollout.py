@@ -24,6 +24,7 @@ from tqdm import tqdm
 import biped_mj
 from biped_mj import jit
 from biped_mj.gait.spec import gait_sha256
+from biped_mj.gait.springs import gait_params
 from biped_mj.gait.table import StrideTable
 from biped_mj.gait.trajectory import GaitTrajectory, load_trajectory
 from biped_mj.params import PARAMS, check_robot
@@ -70,7 +71,9 @@ class ClosedLoop:
     ``biped_mj.sim.loop``.
 
     ``gait``: a built-in gait name, a gait file path, or an already loaded ``GaitTrajectory``
-    (validated once, where it was loaded). ``scenario`` (``biped_mj.sim.scenario``; None: the
+    (validated once, where it was loaded). The plant and the controller's model have the knee
+    spring the gait records (``gait.springs.gait_params``: none for a gait without one), kept
+    as ``params``. ``scenario`` (``biped_mj.sim.scenario``; None: the
     nominal one) sets the plant (``sim.plant.build_plant``), the pushes and what the controller
     sees; the controller is built on the nominal model and the nominal actuator limits.
     """
@@ -84,8 +87,9 @@ class ClosedLoop:
         self.robot = robot
         self.scenario = scenario or Scenario()
         self.traj = gait if isinstance(gait, GaitTrajectory) else load_trajectory(gait, robot)
-        self.m, self.d = load_model(robot, self.scenario)
-        self.model = Biped(robot)
+        self.params = gait_params(self.traj.spec, robot)
+        self.m, self.d = load_model(robot, self.scenario, self.params)
+        self.model = Biped(robot, self.params)
         self.bridge = Bridge(self.model)
         self.table = StrideTable.from_trajectory(self.traj, self.model)
         m = self.m
@@ -314,6 +318,9 @@ def simulate(
         "max_time_s": horizon,
         "controller": type(ctl).__name__,
         "controller_module": type(ctl).__module__,
+        # the knee spring of the plant and the controller's model (the gait's; None: none)
+        "springs": (loop.params.springs.to_json(robot) if loop.params.springs.active(robot)
+                    else None),
         # what it ran with
         "biped_mj_version": biped_mj.version(),
         "mujoco_version": mujoco.__version__,

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_mj.io import no_mujoco_log_file
-from biped_mj.params import check_robot
+from biped_mj.params import PARAMS, Params, check_robot
 from biped_mj.robot.mjcf import HOME_KEY
 from biped_mj.sim.plant import build_plant
 from biped_mj.sim.scenario import PushSpec, Scenario
@@ -84,14 +84,14 @@ class Push:
 
 
 def load_model(
-    robot: str, scenario: Scenario | None = None
+    robot: str, scenario: Scenario | None = None, params: Params = PARAMS
 ) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """The plant of ``robot`` under ``scenario`` (``plant.build_plant``: the scene of
-    ``mjcf.scene_model`` with the fall sensors and the scenario's changes; None: nominal),
-    with data reset to the ``home`` keyframe (= qpos0: standing straight, toes on the floor, at
-    rest, time 0; kinematics not yet computed)."""
+    ``mjcf.scene_model(robot, params)``, knee springs included, with the fall sensors and the
+    scenario's changes; None: nominal), with data reset to the ``home`` keyframe (= qpos0:
+    standing straight, toes on the floor, at rest, time 0; kinematics not yet computed)."""
     no_mujoco_log_file()  # a warning is reported as a SimulationError, not a stray file
-    m = build_plant(check_robot(robot), scenario)
+    m = build_plant(check_robot(robot), scenario, params)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key(HOME_KEY).id)
     return m, d
