@@ -1,7 +1,8 @@
 """The main job (``make run``, ``biped-mj all``): both robots, end to end.
 
-For each robot: the paper gait and the shipped consistent gait through the analytic inverse
-dynamics (``analyze``), a closed-loop run of the consistent gait in MuJoCo, its video and
+For each robot: the paper gait, the shipped consistent gait and the closed-loop gait
+(``CLOSED_LOOP_GAIT``) through the analytic inverse dynamics (``analyze``), a closed-loop run of
+the closed-loop gait in MuJoCo, its video and
 figures, and runs with torso pushes of ``PUSHES`` N s at stride ``PUSH_STRIDE`` (a
 push-recovery figure); then the paper figures, both robots' collocated speed families
 (``FAMILY_SPEEDS``), the robustness baseline (``analysis.robustness.baseline_sweeps``) and
@@ -42,12 +43,17 @@ REPORT_NAME = "REPRODUCTION.md"  # the report's name inside ``out`` by default
 FAMILY_SPEEDS: str | None = "1.5:4.5:0.25"
 BASELINE_SEEDS: tuple[int, ...] | None = None  # the robustness suite's own seeds (0-4)
 BASELINE_STRIDES: int | None = None  # the suite's own strides per run (30)
+# the gait the closed-loop runs, pushes and the robustness suite track: the collocated gait
+# (designed landing); the consistent gaits' tangential landings are not tracked
+# (docs/design.md, section 5)
+CLOSED_LOOP_GAIT = "collocated"
 
 
 def report_row(summary: dict[str, Any]) -> dict[str, str]:
     """The closed-loop numbers of a run summary as report strings, one per quantity."""
     s = summary
     row = {
+        "gait": str(s["gait"]),
         "strides completed / requested": f"{s['strides_completed']} / {s['strides_requested']}",
         "fell": f"yes ({s['fall_reason']})" if s["fell"] else "no",
     }
@@ -61,7 +67,7 @@ def report_row(summary: dict[str, Any]) -> dict[str, str]:
             ),
             "same on the reference gait (J/stride)": (
                 "{energy_abs_J_per_stride:.0f} / {energy_pos_J_per_stride:.0f} / "
-                "{energy_net_J_per_stride:.0f}".format(**s["reference_consistent"])
+                "{energy_net_J_per_stride:.0f}".format(**s["reference_gait"])
             ),
             "peak F_n (N, body weights)": (
                 f"{s['ngrf_peak_N']:.0f} ({s['ngrf_peak_body_weights']:.2f})"
@@ -149,7 +155,7 @@ def speed_family(out_dir: Path, speeds: str) -> None:
 
 def robustness_baseline(out_dir: Path) -> str:
     """The built-in baseline suite (``analysis.robustness.baseline_sweeps``) for both robots on
-    their consistent gaits: ``robustness.json`` in each robot's data folder, its figures (the
+    ``CLOSED_LOOP_GAIT``: ``robustness.json`` in each robot's data folder, its figures (the
     survival map over push impulse x event, the survival curves) in ``out_dir/robustness_<r>/``,
     and the table of cases (survived / runs per case, both robots) as Markdown."""
     from biped_mj.analysis.robustness import (
@@ -166,14 +172,15 @@ def robustness_baseline(out_dir: Path) -> str:
     tables = {}
     for robot in ROBOTS:
         workers = default_workers(sum(sw.n_runs for sw in sweeps))
-        result = run_sweep(robot, "consistent", sweeps, workers=workers, progress=True)
+        result = run_sweep(robot, CLOSED_LOOP_GAIT, sweeps, workers=workers, progress=True)
         write_json(out_dir / "data" / f"robot_{robot.lower()}" / "robustness.json", result)
         write_figures(result, out_dir / f"robustness_robot_{robot.lower()}")
         tables[robot] = cases(result)
         print(f"robot {robot}: robustness baseline {result['survived']} of "
               f"{result['n_runs']} runs survive")
     intro = (
-        f"Every case runs the shipped tracker on the consistent gait for {sweeps[0].strides} "
+        f"Every case runs the shipped tracker on the {CLOSED_LOOP_GAIT} gait for "
+        f"{sweeps[0].strides} "
         f"strides on seeds {', '.join(map(str, seeds))} "
         "(`biped-mj robustness --robot R --sweep baseline --out DIR`; the suite is "
         "`biped_mj/scenarios/baseline.json`); a run survives when it completes its strides "
@@ -211,12 +218,15 @@ def _main_job(
     for robot in ROBOTS:
         ref, summ = analyze(robot, "paper")
         refs[robot], sums[robot] = ref, summ
-        cref, csumm = analyze(robot, "consistent")
-        analyses[(robot, "paper")], analyses[(robot, "consistent")] = summ, csumm
-        print(f"robot {robot}: analytic inverse dynamics of the paper and consistent gaits")
-        ro = simulate(robot, "consistent", strides=strides, seed=0)
+        analyses[(robot, "paper")] = summ
+        analyses[(robot, "consistent")] = analyze(robot, "consistent")[1]
+        cref, csumm = analyze(robot, CLOSED_LOOP_GAIT)
+        analyses[(robot, CLOSED_LOOP_GAIT)] = csumm
+        print(f"robot {robot}: analytic inverse dynamics of the paper, consistent and "
+              f"{CLOSED_LOOP_GAIT} gaits")
+        ro = simulate(robot, CLOSED_LOOP_GAIT, strides=strides, seed=0)
         ro.summary["cross_check"] = cross_check(robot, ro.arrays)
-        ro.summary["reference_consistent"] = {
+        ro.summary["reference_gait"] = {
             k: csumm[k]
             for k in ("energy_abs_J_per_stride", "energy_pos_J_per_stride",
                       "energy_net_J_per_stride", "ngrf_peak_N")
@@ -225,7 +235,7 @@ def _main_job(
         closed[robot] = report_row(ro.summary)
         pushed[robot] = {}
         for p in PUSHES:
-            pr = simulate(robot, "consistent", strides=PUSH_STRIDE + 20,
+            pr = simulate(robot, CLOSED_LOOP_GAIT, strides=PUSH_STRIDE + 20,
                           push=Push(stride=PUSH_STRIDE, impulse_x=p), seed=0, progress=False)
             pushed[robot][p] = pr
             v = stride_speeds(pr.arrays)
