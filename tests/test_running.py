@@ -59,8 +59,8 @@ def test_speed_and_timing_of_the_designed_cycle(run20):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_hundred_strides_in_the_bands(robot):
     """100 strides without a fall, speed within 3 % and stance and flight within 5 % of the
-    gait's design (measured: Robot I 1.998 m/s, 0.272 / 0.200 s; Robot II 1.998 m/s,
-    0.269 / 0.207 s)."""
+    gait's design (measured on seed 0: Robot I 1.998 m/s, 0.270 / 0.201 s; Robot II
+    1.997 m/s, 0.272 / 0.201 s)."""
     s = simulate(robot, "collocated", strides=100, seed=1, progress=False).summary
     assert not s["fell"], s["fall_reason"]
     assert abs(s["speed_mps"] - SPEED) <= 0.03 * SPEED
