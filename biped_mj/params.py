@@ -233,7 +233,8 @@ def check_robot(robot: str) -> str:
 # co-design of spring and stride at 2 m/s, stance 0.267 s, flight 0.2 s (``biped-mj gait
 # springs``, ``biped_mj.gait.codesign``: stiffness and rest optimised with the collocated
 # stride for the motors' E_abs), exactly as the built-in gaits springs_i.json and
-# springs_ii.json record them (docs/springs/springs.json; a test checks they agree).
+# springs_ii.json record them (the study's record biped_mj/gait/builtin/springs_study.json;
+# a test checks they agree).
 SPRING_PRESETS: dict[str, KneeSprings] = {
     "none": KneeSprings(),
     "codesigned": KneeSprings(

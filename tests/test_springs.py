@@ -239,3 +239,59 @@ def test_closed_loop_has_the_gaits_spring(robot: str, gait: str) -> None:
         j = mujoco.mj_name2id(loop.m, mujoco.mjtObj.mjOBJ_JOINT, name)
         assert loop.m.jnt_stiffness[j] == pytest.approx(k, rel=1e-9)
         assert loop.m.qpos_spring[loop.m.jnt_qposadr[j]] == pytest.approx(r, rel=1e-9, abs=0.0)
+
+
+def test_recorded_study_reprices_the_builtin_gaits_as_recorded(tmp_path) -> None:
+    """The main job's cheap spring study: the record's co-design and sweep, and the breakdown
+    of the built-in springs gaits computed again gives the motors' E_abs the record holds for
+    the gait file it wrote (the same file, the same quadrature: rel 1e-9, round-off only)."""
+    from biped_mj.analysis.spring_study import RECORD, recorded_study
+    from biped_mj.io import read_json
+
+    rec = read_json(RECORD, "record")
+    out = recorded_study(tmp_path)
+    assert {p.name for p in tmp_path.iterdir()} == {"springs.json", "breakdown.md",
+                                                    "springs_sweep.png"}
+    for r in ("I", "II"):
+        got, want = out["robots"][r]["optimum"], rec["robots"][r]["optimum"]
+        assert got["e_abs_gait_file_J_per_stride"] == pytest.approx(
+            want["e_abs_gait_file_J_per_stride"], rel=1e-9)
+        assert out["robots"][r]["sweep"] == rec["robots"][r]["sweep"]
+        assert got["stiffness"] == want["stiffness"] == SPRING_PRESETS["codesigned"].for_robot(r)[0]
+
+
+def test_measured_split_of_a_synthetic_log() -> None:
+    """``spring_closed_loop.measured_split`` on a log of constant actuator power: every
+    actuator 2 W (force 4 N at -0.5 m/s: |P| counts), 1 ms steps, strides of 400 steps; the
+    steady strides (after the first 3) each hold 8 x 2 W x 0.4 s = 6.4 J, the knees' first
+    0.1 s 2 x 2 W x 0.1 s = 0.4 J. Exact up to round-off (1e-12 J)."""
+    from biped_mj.analysis.spring_closed_loop import MUJOCO_KNEES, measured_split
+    from biped_mj.sim.summary import SETTLE_STRIDES
+
+    names = ["hip_l", *MUJOCO_KNEES[:1], "ankle_l", "hip_r", *MUJOCO_KNEES[1:], "ankle_r",
+             "shoulder_l", "shoulder_r"]
+    n_strides, per = SETTLE_STRIDES + 4, 400
+    stride = np.repeat(np.arange(n_strides), per)
+    arrays = {"stride": stride, "actuator_force": np.full((stride.size, 8), 4.0),
+              "actuator_velocity": np.full((stride.size, 8), -0.5)}
+    got = measured_split(arrays, names, 1e-3)
+    assert got["e_abs"] == pytest.approx(6.4, abs=1e-12)
+    assert got["knees_touchdown"] == pytest.approx(0.4, abs=1e-12)
+    assert got["rest"] == pytest.approx(6.0, abs=1e-12)
+    with pytest.raises(ValueError, match="no complete stride"):
+        measured_split({k: v[: 2 * per] for k, v in arrays.items()}, names, 1e-3)
+
+
+def test_analysis_split_is_the_breakdowns_e_abs(robot: str) -> None:
+    """``spring_closed_loop.analysis_split`` of the springs gait: its parts sum to its E_abs,
+    which is ``energy_breakdown``'s (the same integrand on a finer grid: the midpoint rule
+    converges to ~1e-5 relative at 1000 samples per stride, ``inverse_dynamics``; measured
+    1.1e-5, so within 1e-4)."""
+    from biped_mj.analysis.energy_breakdown import energy_breakdown
+    from biped_mj.analysis.spring_closed_loop import analysis_split
+    from biped_mj.gait.trajectory import load_trajectory
+
+    traj = load_trajectory("springs", robot)
+    got = analysis_split(robot, traj)
+    assert got["knees_touchdown"] + got["rest"] == pytest.approx(got["e_abs"], rel=1e-12)
+    assert got["e_abs"] == pytest.approx(energy_breakdown(robot, traj).e_abs, rel=1e-4)

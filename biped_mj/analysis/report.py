@@ -8,7 +8,8 @@ that has already analysed some of them (``biped-mj all``) passes their summaries
 (``biped-mj report`` regenerates it; the figures come from ``biped-mj all`` or
 ``python -m biped_mj.analysis.paper_figures renders``). Later sections are added by the caller:
 ``closed_loop`` (numbers of the MuJoCo runs, per robot) and ``extra_sections`` (already written
-markdown).
+markdown; ``springs_section`` writes the knee-spring verdict's, ``SPRINGS_TITLE``, from the
+spring study and the closed-loop runs of the ``springs`` gaits).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import numpy as np
 
 from biped_mj.analysis.inverse_dynamics import analyze
 from biped_mj.gait.spec import GAIT_DIR, GaitSpec, gait_path
+from biped_mj.gait.springs import DEFLECTION
 from biped_mj.gait.trajectory import GaitTrajectory, load_gait
 from biped_mj.io import atomic_write_text
 from biped_mj.params import PARAMS
@@ -380,6 +382,197 @@ def _closed_loop_section(closed_loop: dict[str, Any] | None) -> str:
     else:
         lines.append("```\n" + json.dumps(closed_loop, indent=1, default=str) + "\n```")
     return "\n".join(lines)
+
+
+SPRINGS_TITLE = "Knee springs: is the paper's motive right?"
+# robot -> (stiffness unit, factor, digits, rest unit, factor, digits) for the text
+_SPRING_UNITS = {"I": ("N m/rad", 1.0, 0, "rad", 1.0, 2), "II": ("kN/m", 1e-3, 1, "cm", 100.0, 1)}
+
+
+def _stance_cell(b: dict[str, Any], joint: str = "knee") -> float:
+    """J per stride: the stance leg's ``joint`` motor E_abs in stance, from a breakdown's
+    JSON (``EnergyBreakdown.to_json``)."""
+    return float(b["cells_J_per_stride"][joint]["stance_leg"]["stance"])
+
+
+def _by_joint_kind(b: dict[str, Any]) -> str:
+    """A breakdown's motor E_abs per joint kind (both legs, both phases), largest first."""
+    kinds = {j: sum(v for phs in legs.values() for v in phs.values())
+             for j, legs in b["cells_J_per_stride"].items()}
+    return ", ".join(f"{'arms' if j == 'shoulder' else j + 's'} {v:.1f} J"
+                     for j, v in sorted(kinds.items(), key=lambda kv: -kv[1]))
+
+
+def springs_section(study: Mapping[str, Any], runs: Mapping[str, Mapping[str, Any]]) -> str:
+    """The body of the section ``SPRINGS_TITLE``: the paper's motive for prismatic knees
+    (they "can hold springs to store energy") against the knee-spring study ``study``
+    (``analysis.spring_study``'s ``springs.json``, both robots) and the closed-loop runs
+    ``runs`` (robot -> {"summary": the run's summary, "compare":
+    ``analysis.spring_closed_loop.compare``}) of the built-in ``springs`` gaits in MuJoCo."""
+    rr = study["robots"]
+    robots = [r for r in ("I", "II") if r in rr]
+    opt = {r: rr[r]["optimum"] for r in robots}
+    brk = {r: rr[r]["breakdown"] for r in robots}
+    plain = {r: next(x["e_abs_J_per_stride"] for x in rr[r]["sweep"] if x["stiffness"] == 0.0)
+             for r in robots}
+
+    def spring_text(r: str) -> str:
+        ku, kf, kd, ru, rf, rd = _SPRING_UNITS[r]
+        return f"{opt[r]['stiffness'] * kf:.{kd}f} {ku}, rest {opt[r]['rest'] * rf:.{rd}f} {ru}"
+
+    rows = [
+        ["motors' E_abs without springs (optimiser)"] + [_f(plain[r], 1) for r in robots],
+        ["co-designed knee spring"] + [spring_text(r) for r in robots],
+        ["motors' E_abs with it: optimiser (on the gait file)"] + [
+            f"{opt[r]['e_abs_J_per_stride']:.1f} ({opt[r]['e_abs_gait_file_J_per_stride']:.1f})"
+            for r in robots],
+        ["saved"] + [f"{100 * (1 - opt[r]['e_abs_J_per_stride'] / plain[r]):.0f} %"
+                     for r in robots],
+        ["stance knee's motors in stance: collocated gait -> co-designed with spring"] + [
+            f"{_stance_cell(brk[r]['collocated']):.1f} -> {_stance_cell(brk[r]['codesigned']):.1f}"
+            for r in robots],
+        ["stance ankle's motors in stance: the same"] + [
+            f"{_stance_cell(brk[r]['collocated'], 'ankle'):.1f} -> "
+            f"{_stance_cell(brk[r]['codesigned'], 'ankle'):.1f}" for r in robots],
+        ["energy through the spring (int abs(tau_s omega) dt)"] + [
+            _f(brk[r]["codesigned"]["spring_abs_J_per_stride"], 0) for r in robots],
+        ["the co-designed motion priced without its spring"] + [
+            _f(brk[r]["codesigned_without_spring"]["e_abs_J_per_stride"], 0) for r in robots],
+        ["what the motors still spend (co-designed, with spring), per joint kind"] + [
+            _by_joint_kind(brk[r]["codesigned"]) for r in robots],
+    ]
+    lines = [
+        "The paper's motive for Robot II's prismatic knees is that they \"can hold springs to "
+        "store energy\"; it never puts a spring in. Here a parallel knee spring (stiffness and "
+        "rest, the same on both knees) is co-designed with the stride by collocation (the "
+        "NLP's torques are the motors', its cost their E_abs) at 2 m/s, stance "
+        f"{PARAMS.run.stance} s, flight {PARAMS.run.flight} s, for both robots "
+        "(`biped-mj gait springs --robot R --out DIR`; "
+        f"{study.get('source', 'computed in this run')}; tables: `renders/springs/breakdown.md`). "
+        "J per stride:",
+        "",
+        _table(["Quantity"] + [f"Robot {r}" for r in robots], rows),
+        "",
+    ]
+    if set(robots) == {"I", "II"}:
+        ratio = opt["II"]["e_abs_J_per_stride"] / opt["I"]["e_abs_J_per_stride"]
+        ratio0 = plain["II"] / plain["I"]
+        holds = ratio < 1.0
+        lines += [
+            f"**Verdict: {'right' if holds else 'not borne out'}, in this model.** With its "
+            f"best spring Robot II's motors spend {opt['II']['e_abs_J_per_stride']:.1f} J per "
+            f"stride against Robot I's {opt['I']['e_abs_J_per_stride']:.1f} J: a ratio "
+            f"II / I of {ratio:.2f} ({1 / ratio:.1f} times less), where without springs the "
+            f"two are within {100 * abs(1 - ratio0):.0f} % ({ratio0:.2f}). Why, from the "
+            "breakdown: on the collocated gaits the stance knee's negative-then-positive work "
+            "is the largest cost of both robots, and the spring returns it on both (the stance "
+            f"knee's motors in stance: {_stance_cell(brk['I']['codesigned']):.1f} and "
+            f"{_stance_cell(brk['II']['codesigned']):.1f} J). What separates them is the "
+            "rest. Robot II's spring acts along the leg, in line with the ground force, so it "
+            "carries the stance's bounce almost alone and the stance ankle has nearly nothing "
+            f"left ({_stance_cell(brk['II']['collocated'], 'ankle'):.1f} -> "
+            f"{_stance_cell(brk['II']['codesigned'], 'ankle'):.1f} J). Robot I's torsional "
+            "spring meets the ground force through the knee's bend: its stance ankle keeps "
+            f"{_stance_cell(brk['I']['codesigned'], 'ankle'):.1f} J, and its best spring runs "
+            "the knee crouched (stance knee "
+            f"{opt['I']['stance_knee_range'][0]:.2f}-{opt['I']['stance_knee_range'][1]:.2f} "
+            "rad of flexion, against about 0.7-0.8 rad at human mid-stance, Novacheck 1998). "
+            f"Left to the motors: Robot I {_by_joint_kind(brk['I']['codesigned'])}; Robot II "
+            f"{_by_joint_kind(brk['II']['codesigned'])}. Limits: the spring is ideal (no "
+            "mass, no damping), E_abs is mechanical (no motor losses), Robot I's optimum is "
+            f"at {100 * opt['I']['stiffness'] / rr['I']['bounds']['stiffness'][1]:.0f} % of "
+            f"its stiffness bound ({rr['I']['bounds']['stiffness'][1]:.0f} N m/rad: the "
+            f"knee's actuator limit over a {DEFLECTION['I']} rad deflection) and the problem "
+            "has local minima.",
+            "",
+        ]
+    sweep_rows = []
+    for r in robots:
+        ku, kf = _SPRING_UNITS[r][:2]
+        cells = [f"{x['stiffness'] * kf:g}: {x['e_abs_J_per_stride']:.1f}"
+                 for x in sorted(rr[r]["sweep"], key=lambda x: x["stiffness"]) if x["success"]]
+        sweep_rows.append([f"Robot {r} ({ku}: J)", "; ".join(cells)])
+    lines += [
+        "Stiffness sweep (`renders/springs/springs_sweep.png`: the motors' E_abs per stride "
+        "against stiffness, the rest free, the lower of two starts per stiffness):",
+        "",
+        _table(["", "stiffness: motors' E_abs per stride"], sweep_rows),
+        "",
+    ]
+    lines += _springs_measured(runs, plain)
+    return "\n".join(lines)
+
+
+def _springs_measured(runs: Mapping[str, Mapping[str, Any]],
+                      plain: Mapping[str, float]) -> list[str]:
+    """The closed-loop part of ``springs_section`` (``plain``: robot -> the motors' E_abs
+    without springs by the optimiser, J per stride)."""
+    if not runs:
+        return ["MuJoCo: not part of this report run (`biped-mj all` runs the `springs` "
+                "gaits closed loop)."]
+    robots = [r for r in ("I", "II") if r in runs]
+    tol = next(iter(runs.values()))["compare"]["tolerance"] if all(
+        "compare" in runs[r] for r in robots) else None
+    rows: list[list[str]] = []
+
+    def cell(r: str, f: Any) -> str:
+        c = runs[r].get("compare")
+        return "n/a" if c is None else f(c)
+
+    rows.append(["strides completed / requested, fell"] + [
+        f"{runs[r]['summary']['strides_completed']} / {runs[r]['summary']['strides_requested']}"
+        + (f", fell ({runs[r]['summary']['fall_reason']})" if runs[r]["summary"]["fell"]
+           else ", no fall") for r in robots])
+    rows.append(["speed (m/s)"] + [_f(runs[r]["summary"].get("speed_mps"), 3) for r in robots])
+    rows.append(["E_abs from the actuators' power (MuJoCo)"] + [
+        cell(r, lambda c: f"{c['measured_J_per_stride']['e_abs']:.1f}") for r in robots])
+    rows.append(["E_abs of the motors by the analysis (same gait file)"] + [
+        cell(r, lambda c: f"{c['analysis_J_per_stride']['e_abs']:.1f}") for r in robots])
+    rows.append(["measured / analysis"] + [
+        cell(r, lambda c: f"{c['ratio']:.2f} ({'within' if c['within_tolerance'] else 'outside'}"
+                          f" {100 * c['tolerance']:.0f} %)") for r in robots])
+    rows.append(["knees in the first {:.0f} ms after touchdown: measured / analysis".format(
+        1000 * next(iter(runs.values()))["compare"]["touchdown_window_s"])
+        if tol is not None else "knees after touchdown"] + [
+        cell(r, lambda c: f"{c['measured_J_per_stride']['knees_touchdown']:.1f} / "
+                          f"{c['analysis_J_per_stride']['knees_touchdown']:.1f}") for r in robots])
+    rows.append(["everything else: measured / analysis"] + [
+        cell(r, lambda c: f"{c['measured_J_per_stride']['rest']:.1f} / "
+                          f"{c['analysis_J_per_stride']['rest']:.1f}") for r in robots])
+    ok = [r for r in robots if "compare" in runs[r] and runs[r]["compare"]["within_tolerance"]]
+    verdict = (f"within {100 * tol:.0f} % per stride for Robot {', '.join(ok)}" if ok
+               else f"not within {100 * tol:.0f} % per stride for either robot"
+               if tol is not None else "not compared (no steady strides)")
+    why = []
+    for r in robots:
+        c = runs[r].get("compare")
+        if c is None:
+            continue
+        m, a = c["measured_J_per_stride"], c["analysis_J_per_stride"]
+        excess = m["e_abs"] - a["e_abs"]
+        text = f"Robot {r}"
+        if excess > 0.0:
+            share = (m["knees_touchdown"] - a["knees_touchdown"]) / excess
+            text += (f": {100 * share:.0f} % of its {excess:.1f} J excess is the knee motors "
+                     "in the window after touchdown")
+        if r in plain:
+            text += (f"{',' if excess > 0.0 else ''} and it measures {m['e_abs']:.1f} J with "
+                     f"the spring against {plain[r]:.1f} J by the analysis without springs")
+        why.append(text)
+    return [
+        "What MuJoCo measures: the built-in `springs` gaits closed loop (`biped-mj run --robot "
+        "R --gait springs`: the plant's knee joints carry the gait's spring as "
+        "`stiffness`/`springref`, the tracker's model the same spring, its torques the motors'; "
+        "the tracker unchanged, seed 0; steady strides), J per stride:",
+        "",
+        _table(["Quantity"] + [f"Robot {r}" for r in robots], rows),
+        "",
+        f"The measured E_abs is {verdict}. Where they part: "
+        + "; ".join(why) + ". With the spring the reference leaves the stance knee's motor "
+        "almost nothing to do in stance, so the feedback's work after each touchdown, small "
+        "against the knee's work without a spring, is now most of it: the analysis' saving "
+        "is an upper bound for this tracker, which is not tuned for the springs.",
+    ]
 
 
 def report_text(

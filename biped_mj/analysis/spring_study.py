@@ -12,6 +12,11 @@ Files written into a directory (``biped-mj gait springs --out DIR``):
 - ``codesigned_i.json``, ``codesigned_ii.json``: the co-designed gait files (they record their
   spring, so loading them selects the spring model: ``gait.springs.gait_params``);
 - ``springs_sweep.png`` (``spring_figures.spring_sweep_figure``), ``breakdown.md`` (the tables).
+
+``recorded_study`` is the cheap part (seconds, against about 4 minutes per robot for the
+co-design and the sweep): the co-design and the sweep as ``RECORD`` holds them (the study that
+produced the built-in ``springs_<r>.json`` gaits), the breakdowns computed again on the
+built-in gaits, into the same files (no ``codesigned_<r>.json``: the built-in gaits are those).
 """
 
 from __future__ import annotations
@@ -24,9 +29,9 @@ from biped_mj.analysis.energy_breakdown import energy_breakdown
 from biped_mj.analysis.spring_figures import spring_sweep_figure
 from biped_mj.gait.codesign import optimize_springs, spring_gait_spec, stance_knee_range
 from biped_mj.gait.collocation import Settings
-from biped_mj.gait.spec import save_gait
+from biped_mj.gait.spec import GAIT_DIR, gait_path, save_gait
 from biped_mj.gait.springs import spring_bounds
-from biped_mj.io import atomic_write_text, write_json
+from biped_mj.io import atomic_write_text, read_json, write_json
 from biped_mj.params import ROBOTS, check_robot, with_springs
 
 # stiffnesses of the sweep: N m/rad (Robot I), N/m (Robot II), from none to the bound
@@ -35,6 +40,9 @@ SWEEP_STIFFNESS = {
     "II": (0.0, 2500.0, 5000.0, 7500.0, 10000.0, 12500.0, 15000.0, 20000.0, 30000.0, 50000.0),
 }
 BREAKDOWN_GAITS = ("collocated", "consistent")  # the shipped gaits, priced without springs
+# the study's record (``springs.json`` of ``spring_study`` on both robots) that the built-in
+# springs_<r>.json gaits come from: ``recorded_study`` reads its co-design and sweep
+RECORD = GAIT_DIR / "springs_study.json"
 
 
 def codesigned_file(robot: str) -> str:
@@ -66,13 +74,7 @@ def spring_study(out_dir: Path, robots: Sequence[str] = ROBOTS, settings: Settin
         for rec in sweep:
             progress(f"robot {robot}: stiffness {rec['stiffness']:g}: E_abs "
                      f"{rec['e_abs_J_per_stride']:.1f} J ({rec['status']})")
-        breakdowns = {g: energy_breakdown(robot, g) for g in BREAKDOWN_GAITS}
-        breakdowns["codesigned"] = energy_breakdown(robot, str(path))
-        breakdowns["codesigned_without_spring"] = energy_breakdown(
-            robot, str(path), params=with_springs("none"))
-        for name, b in breakdowns.items():
-            b.gait = name
-            tables.append(b.table())
+        breakdowns = _breakdowns(robot, str(path), tables)
         (k_lo, k_hi), (r_lo, r_hi) = spring_bounds(robot)
         knee = stance_knee_range(opt)
         result["robots"][robot] = {
@@ -91,6 +93,52 @@ def spring_study(out_dir: Path, robots: Sequence[str] = ROBOTS, settings: Settin
             "sweep": [{k: v for k, v in rec.items() if k != "seconds"} for rec in sweep],
             "breakdown": {k: b.to_json() for k, b in breakdowns.items()},
         }
+    _write(out_dir, result, tables)
+    return result
+
+
+def _breakdowns(robot: str, codesigned: str, tables: list[str]) -> dict[str, Any]:
+    """The breakdowns of the shipped gaits (``BREAKDOWN_GAITS``) and of the gait file
+    ``codesigned`` with and without its spring; their tables appended to ``tables``."""
+    breakdowns = {g: energy_breakdown(robot, g) for g in BREAKDOWN_GAITS}
+    breakdowns["codesigned"] = energy_breakdown(robot, codesigned)
+    breakdowns["codesigned_without_spring"] = energy_breakdown(
+        robot, codesigned, params=with_springs("none"))
+    for name, b in breakdowns.items():
+        b.gait = name
+        tables.append(b.table())
+    return breakdowns
+
+
+def recorded_study(out_dir: Path, record: Path = RECORD,
+                   robots: Sequence[str] = ROBOTS) -> dict[str, Any]:
+    """The cheap part of the study (module docstring) into the existing directory ``out_dir``:
+    ``record``'s co-design and sweep, the breakdowns computed again with the built-in
+    ``springs`` gait as the co-designed one; returns what ``springs.json`` holds (the same
+    fields as ``spring_study``'s, the optimum's ``e_abs_gait_file_J_per_stride`` recomputed)."""
+    rec = read_json(Path(record), "the spring study's record")
+    result: dict[str, Any] = {"speed_mps": rec["speed_mps"], "robots": {},
+                              "source": f"co-design and sweep from {Path(record).name}"}
+    tables: list[str] = []
+    for robot in robots:
+        check_robot(robot)
+        if robot not in rec["robots"]:
+            raise ValueError(f"robot {robot!r} is not in {str(record)!r}; allowed: "
+                             f"{', '.join(rec['robots'])}")
+        r = rec["robots"][robot]
+        breakdowns = _breakdowns(robot, str(gait_path("springs", robot)), tables)
+        optimum = {**r["optimum"], "gait_file": gait_path("springs", robot).name,
+                   "e_abs_gait_file_J_per_stride": breakdowns["codesigned"].e_abs}
+        result["robots"][robot] = {
+            "optimum": optimum, "bounds": r["bounds"], "sweep": r["sweep"],
+            "breakdown": {k: b.to_json() for k, b in breakdowns.items()},
+        }
+    _write(out_dir, result, tables)
+    return result
+
+
+def _write(out_dir: Path, result: dict[str, Any], tables: list[str]) -> None:
+    """springs.json, breakdown.md and springs_sweep.png of ``result`` into ``out_dir``."""
     write_json(out_dir / "springs.json", result)
     atomic_write_text(out_dir / "breakdown.md", "\n\n".join(tables) + "\n")
     rr = result["robots"]
@@ -98,4 +146,3 @@ def spring_study(out_dir: Path, robots: Sequence[str] = ROBOTS, settings: Settin
                         {r: rr[r]["optimum"] for r in rr}, out_dir / "springs_sweep.png",
                         speed=result["speed_mps"],
                         stiffness_max={r: rr[r]["bounds"]["stiffness"][1] for r in rr})
-    return result

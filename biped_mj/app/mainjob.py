@@ -5,8 +5,10 @@ For each robot: the paper gait, the shipped consistent gait and the closed-loop 
 the closed-loop gait in MuJoCo, its video and
 figures, and runs with torso pushes of ``PUSHES`` N s at stride ``PUSH_STRIDE`` (a
 push-recovery figure); then the paper figures, both robots' collocated speed families
-(``FAMILY_SPEEDS``), the robustness baseline (``analysis.robustness.baseline_sweeps``) and
-``REPRODUCTION.md`` with the closed-loop numbers and the baseline's table.
+(``FAMILY_SPEEDS``), the robustness baseline (``analysis.robustness.baseline_sweeps``), the
+knee springs (``knee_springs``: the spring study into ``out/springs/``, the built-in ``springs``
+gaits closed loop) and ``REPRODUCTION.md`` with the closed-loop numbers, the baseline's table
+and the knee-spring verdict.
 
 Every file goes into ``out`` (default ``renders/``), which is replaced whole
 (``biped_mj.io.atomic_dir``: a new or empty directory, or an earlier ``biped-mj all`` output):
@@ -43,6 +45,11 @@ REPORT_NAME = "REPRODUCTION.md"  # the report's name inside ``out`` by default
 FAMILY_SPEEDS: str | None = "1.5:4.5:0.25"
 BASELINE_SEEDS: tuple[int, ...] | None = None  # the robustness suite's own seeds (0-4)
 BASELINE_STRIDES: int | None = None  # the suite's own strides per run (30)
+# the knee-spring study: True runs it whole (co-design and stiffness sweep, 3 min 50 s for
+# Robot II alone on the shared 2 cores, measured; about as long for Robot I: twice the rest of
+# the main job); False, the default, its cheap part (``analysis.spring_study.recorded_study``:
+# the recorded co-design and sweep, the breakdowns computed again, about 3 s)
+SPRING_STUDY_FULL = False
 # the gait the closed-loop runs, pushes and the robustness suite track: the collocated gait
 # (designed landing); the consistent gaits' tangential landings are not tracked
 # (docs/design.md, section 5)
@@ -153,6 +160,48 @@ def speed_family(out_dir: Path, speeds: str) -> None:
                   bounds={"stance": settings.stance_range, "flight": settings.flight_range})
 
 
+def knee_springs(out_dir: Path, strides: int) -> str:
+    """The knee springs: the spring study (``SPRING_STUDY_FULL``: whole, else its cheap part)
+    into ``out_dir/springs/`` (springs.json, breakdown.md, springs_sweep.png), both robots'
+    built-in ``springs`` gaits closed loop for ``strides`` strides, seed 0 (their summaries and
+    the measured-vs-analysis comparison in ``out_dir/springs/closed_loop_robot_<r>.json``), and
+    the report's section body (``report.springs_section``)."""
+    from biped_mj.analysis.report import springs_section
+    from biped_mj.analysis.spring_closed_loop import compare
+    from biped_mj.analysis.spring_study import recorded_study, spring_study
+    from biped_mj.gait.trajectory import load_trajectory
+    from biped_mj.sim.rollout import simulate
+
+    folder = out_dir / "springs"
+    folder.mkdir()
+    study = spring_study(folder) if SPRING_STUDY_FULL else recorded_study(folder)
+    runs: dict[str, Any] = {}
+    for robot in ROBOTS:
+        traj = load_trajectory("springs", robot)
+        ro = simulate(robot, traj, strides=strides, seed=0, progress=False)
+        ro.summary["gait"] = "springs"
+        run: dict[str, Any] = {"summary": ro.summary}
+        if ro.summary.get("steady_strides"):
+            run["compare"] = compare(robot, traj, ro.arrays, _actuator_names(robot, traj),
+                                     float(ro.summary["timestep_s"]))
+        runs[robot] = run
+        write_json(folder / f"closed_loop_robot_{robot.lower()}.json", run)
+        s = ro.summary
+        print(f"robot {robot}: springs gait closed loop, {s['strides_completed']} strides, "
+              f"fell={s['fell']}, E_abs {s.get('energy_abs_J_per_stride', float('nan')):.1f} "
+              "J/stride")
+    return springs_section(study, runs)
+
+
+def _actuator_names(robot: str, traj: Any) -> list[str]:
+    """The actuator names of the plant that runs ``traj`` (in the plant's order)."""
+    from biped_mj.gait.springs import gait_params
+    from biped_mj.sim.rules import load_model
+
+    m, _ = load_model(robot, None, gait_params(traj.spec, robot))
+    return [m.actuator(i).name for i in range(m.nu)]
+
+
 def robustness_baseline(out_dir: Path) -> str:
     """The built-in baseline suite (``analysis.robustness.baseline_sweeps``) for both robots on
     ``CLOSED_LOOP_GAIT``: ``robustness.json`` in each robot's data folder, its figures (the
@@ -199,7 +248,7 @@ def _main_job(
     from biped_mj.analysis.inverse_dynamics import analyze
     from biped_mj.analysis.metrics import cross_check
     from biped_mj.analysis.paper_figures import paper_figures
-    from biped_mj.analysis.report import write_report
+    from biped_mj.analysis.report import SPRINGS_TITLE, write_report
     from biped_mj.analysis.run_figures import (
         measured_vs_analytic_figure,
         push_recovery_figure,
@@ -265,8 +314,9 @@ def _main_job(
     if FAMILY_SPEEDS is not None:
         speed_family(out_dir, FAMILY_SPEEDS)
     robustness = robustness_baseline(out_dir)
+    springs = knee_springs(out_dir, strides)
     path = out_dir / report_in_out if report_in_out is not None else Path(report)
     write_report(path, closed_loop=closed, analyses=analyses,
-                 extra_sections=[(BASELINE_TITLE, robustness)])
+                 extra_sections=[(BASELINE_TITLE, robustness), (SPRINGS_TITLE, springs)])
     print(f"main job done in {time.perf_counter() - t0:.0f} s")
     return closed, path
