@@ -12,7 +12,8 @@ Output error dynamics (critically damped PD of natural frequency omega):
   ``LAG_MAX_RAD`` so that the damping stays near the designed one: omega <= LAG_MAX / tau_d.
 
 omega is the settling bound, capped by the delay bound. The touchdown blend (from the measured
-output error to the reference) lasts the same settling time.
+output error to the reference) lasts the same settling time, plus the stance reference time a
+late touchdown skipped (``controllers.kernels``).
 
 Contact (the sensors' normal force, with hysteresis): a toe is loaded above ``f_on`` and
 unloaded below ``f_off``: f_on = max(``TOUCH_FRACTION_BW`` m g, ``NOISE_SIGMAS_ON`` sigma_F),

@@ -452,6 +452,8 @@ def control_k(
         si[_BLEND_ON] = 1
         sf[_T_BLEND] = t
         sf[_BLEND_T] = c.blend_time
+        if si[_PHASE] == STANCE:  # a touchdown past the designed angle: also over the skipped
+            sf[_BLEND_T] += max(sf[_TAU], 0.0)  # part of the stance reference
     _reference(c, st, t, ref, ref_d, ref_dd)
     for i in range(8):
         cmd[i] = ref_dd[i] + c.kd * (ref_d[i] - y_d[i]) + c.kp * (ref[i] - y[i])
