@@ -602,6 +602,9 @@ def test_range_limits_are_documented_once() -> None:
 
     assert cli.STRIDES_MAX == commands.STRIDES_MAX == 10_000
     assert cli.SEED_MAX == commands.SEED_MAX == 2**32 - 1
+    from biped_mj.gait.spec import TRACKED_GAIT
+
+    assert cli.TRACKED_GAIT == TRACKED_GAIT  # the --gait default, kept out of --help's imports
     with pytest.raises(ValueError, match="0..4294967295"):
         commands.check_seed(2**32)
     assert commands.check_seed(2**32 - 1) == 2**32 - 1

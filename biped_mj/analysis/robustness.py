@@ -59,6 +59,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from tqdm import tqdm
 
+from biped_mj.gait.spec import TRACKED_GAIT
 from biped_mj.io import read_json
 from biped_mj.params import check_robot
 from biped_mj.sim.rules import SimulationError
@@ -308,7 +309,7 @@ def probe_worker(robot: str = "II") -> dict[str, Any]:
     from biped_mj.sim.rollout import simulate
 
     fresh = jit.cache_is_fresh()
-    simulate(robot, "consistent", 1, progress=False)
+    simulate(robot, TRACKED_GAIT, 1, progress=False)
     stats = loop.run_compiled.stats
     return {"biped_mj": biped_mj.__file__, "pid": os.getpid(), "cache_fresh": fresh,
             "cache_hits": int(sum(stats.cache_hits.values())),
@@ -635,7 +636,7 @@ def baseline_sweeps(seeds: Sequence[int] | None = None,
 
 
 def baseline(robot: str, workers: int | None = None, seeds: Sequence[int] | None = None,
-             strides: int | None = None, backend: str = "process", gait: str = "consistent",
+             strides: int | None = None, backend: str = "process", gait: str = TRACKED_GAIT,
              progress: bool = False) -> list[Case]:
     """Run the baseline suite (``baseline_sweeps``) for ``robot`` on ``gait`` and return its
     table: one ``Case`` (sweep, case, survived, runs) per case, over the seeds."""

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from biped_mj.gait.spec import TRACKED_GAIT
 from biped_mj.gait.table import hip_angle
 from biped_mj.params import check_robot
 from biped_mj.robot.model import col
@@ -55,7 +56,7 @@ BOOTSTRAP_SAMPLES = 400  # resamples of the perturbed paths for the interval
 class ReturnMap:
     """The mid-stance return map of the closed loop of ``robot`` on ``gait``."""
 
-    def __init__(self, robot: str, gait: str = "consistent") -> None:
+    def __init__(self, robot: str, gait: str = TRACKED_GAIT) -> None:
         self.loop = ClosedLoop(check_robot(robot), gait)
         tab = self.loop.table
         k = int(round(0.5 * tab.stance / tab.dtau))
@@ -167,7 +168,7 @@ def transitions(paths: list[Array]) -> tuple[Array, Array]:
 
 
 def floquet(
-    robot: str, gait: str = "consistent", settle: int = 12, eps: float = 5e-3,
+    robot: str, gait: str = TRACKED_GAIT, settle: int = 12, eps: float = 5e-3,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Floquet multipliers of the closed loop of ``robot`` (17 of them) and the fixed point;

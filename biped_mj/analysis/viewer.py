@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from biped_mj import jit
+from biped_mj.gait.spec import TRACKED_GAIT
 
 CAMERA = "side"  # the MJCF's tracking camera (in the torso body)
 COMPILING = "compiling the closed loop's kernels (once; later runs load them from the cache) ..."
@@ -198,7 +199,7 @@ def _overlay(loop: Any, controls: Controls, run: PacedRun) -> Any:
     return (mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, left, right)
 
 
-def view_closed_loop(robot: str, gait: str = "consistent", seed: int | None = 0,
+def view_closed_loop(robot: str, gait: str = TRACKED_GAIT, seed: int | None = 0,
                      speed: float = 1.0) -> PacedRun:
     """Open MuJoCo's viewer on the closed loop of ``robot`` ("I" or "II") on ``gait`` (a built-in
     name or a gait file), perturbed by ``seed``, in real time (``speed`` times), until the window

@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_mj.gait.spec import TRACKED_GAIT
 from biped_mj.gait.trajectory import load_trajectory
 from biped_mj.params import PARAMS, ROBOTS
 from biped_mj.robot.bridge import Bridge
@@ -175,12 +176,9 @@ class ClosedLoopTiming:
 
 
 def bench_gait(robot: str) -> str:
-    """The gait the closed-loop benchmark runs: ``consistent`` if it loads, else ``paper``."""
-    try:
-        load_trajectory("consistent", robot)
-    except (ValueError, OSError):
-        return "paper"
-    return "consistent"
+    """The gait the closed-loop benchmark runs: the tracked gait (``spec.TRACKED_GAIT``)."""
+    load_trajectory(TRACKED_GAIT, robot)  # a missing or broken gait file fails here, plainly
+    return TRACKED_GAIT
 
 
 def closed_loop_timing(
@@ -324,8 +322,8 @@ def sweep_timing(robot: str, impulses: tuple[float, ...], seeds: tuple[int, ...]
         "base": {"pushes": [{"stride": min(10, strides - 1), "impulse_Ns": [0, 0]}]},
         "axes": {"pushes.0.impulse_Ns.0": list(impulses), "seed": list(seeds)},
     })
-    one = run_sweep(robot, "consistent", sweep, workers=1, backend="serial", progress=False)
-    many = run_sweep(robot, "consistent", sweep, workers=workers, backend="process",
+    one = run_sweep(robot, TRACKED_GAIT, sweep, workers=1, backend="serial", progress=False)
+    many = run_sweep(robot, TRACKED_GAIT, sweep, workers=workers, backend="process",
                      progress=False)
 
     def runs(res: dict) -> list[dict]:

@@ -24,6 +24,7 @@ GAIT_NAMES = ("paper, consistent, collocated, springs (co-designed with a knee s
               "V = 1.50, 1.75, ..., 4.50 m/s)")
 STRIDES_MAX = 10_000  # = app.commands.STRIDES_MAX (not imported: --help stays fast)
 SEED_MAX = 2**32 - 1  # = app.commands.SEED_MAX
+TRACKED_GAIT = "collocated"  # = gait.spec.TRACKED_GAIT (not imported: --help stays fast)
 
 
 def _int_in(lo: int, hi: int) -> Callable[[str], int]:
@@ -236,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("run", _cmd_run, "closed-loop run in MuJoCo: rollout.npz, summary.json")
     robot_arg(sp)
-    sp.add_argument("--gait", default="collocated", help=GAIT_NAMES + ", or a gait JSON file")
+    sp.add_argument("--gait", default=TRACKED_GAIT, help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--strides", type=_int_in(1, STRIDES_MAX), default=20, help=strides_help)
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
     sp.add_argument("--push", default=None,
@@ -257,13 +258,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("stability", _cmd_stability, "Floquet multipliers of the stride return map")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
+    sp.add_argument("--gait", default=TRACKED_GAIT, help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--out", required=True, type=_path, help=out_dir_help)
 
     sp = add("robustness", _cmd_robustness, "survival over a sweep of scenarios (pushes, "
              "noise, delay, mass, terrain, torque limits): robustness.json, cases.md, figures")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
+    sp.add_argument("--gait", default=TRACKED_GAIT, help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--sweep", required=True, type=_path,
                     help="a sweep JSON file (one sweep, or a suite of named sweeps; see "
                     "biped_mj.analysis.robustness) or a built-in one by name: baseline")
@@ -280,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("view", _cmd_view, "the closed loop in MuJoCo's interactive viewer, in real time "
              "(needs a display)")
     robot_arg(sp)
-    sp.add_argument("--gait", default="consistent", help=GAIT_NAMES + ", or a gait JSON file")
+    sp.add_argument("--gait", default=TRACKED_GAIT, help=GAIT_NAMES + ", or a gait JSON file")
     sp.add_argument("--seed", type=_int_in(0, SEED_MAX), default=0,
                     help=f"seed of the start's joint-rate perturbation, 0..{SEED_MAX}")
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from biped_mj.gait.spec import TRACKED_GAIT
 from biped_mj.io import (
     atomic_dir,
     atomic_write_text,
@@ -485,7 +486,7 @@ def stability_cmd(robot: str, gait: str, out: str) -> dict:
     return result
 
 
-def view_cmd(robot: str, gait: str = "consistent", seed: int = 0) -> None:
+def view_cmd(robot: str, gait: str = TRACKED_GAIT, seed: int = 0) -> None:
     """``biped-mj view``: the closed loop of ``robot`` on ``gait`` in MuJoCo's interactive
     viewer, in real time, until the window is closed (``analysis.viewer``). Where no display
     exists it refuses (``ViewerUnavailable``, a ValueError: one line, exit status 2) before

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from biped_mj.app.commands import check_strides
+from biped_mj.gait.spec import TRACKED_GAIT
 from biped_mj.io import (
     atomic_dir,
     check_output_dir,
@@ -53,7 +54,7 @@ SPRING_STUDY_FULL = False
 # the gait the closed-loop runs, pushes and the robustness suite track: the collocated gait
 # (designed landing); the consistent gaits' tangential landings are not tracked
 # (docs/design.md, section 5)
-CLOSED_LOOP_GAIT = "collocated"
+CLOSED_LOOP_GAIT = TRACKED_GAIT
 
 
 def report_row(summary: dict[str, Any]) -> dict[str, str]:

@@ -49,6 +49,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from biped_mj.gait.spec import TRACKED_GAIT
 from biped_mj.params import check_robot
 from biped_mj.sim.eventgains import event_gains
 from biped_mj.sim.rollout import ClosedLoop
@@ -109,7 +110,7 @@ class BipedRunEnv(gym.Env[Array, Array]):
     def __init__(
         self,
         robot: str = "I",
-        gait: str = "collocated",
+        gait: str = TRACKED_GAIT,
         frame_skip: int = 1,
         max_steps: int = 5000,
         render_mode: str | None = None,

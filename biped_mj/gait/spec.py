@@ -372,6 +372,10 @@ def save_gait(spec: GaitSpec, path: str | os.PathLike[str]) -> Path:
 FAMILY_SPEEDS = tuple(1.5 + 0.25 * k for k in range(13))
 FAMILY_PREFIX = "collocated@"
 BUILTIN_NAMES = ("paper", "consistent", "collocated", "springs")
+# the gait the closed loop runs when none is named (``biped-mj run``, ``simulate``, sweeps,
+# stability, the viewer, the benchmark): the collocated gait, whose landing is designed; the
+# consistent gaits land tangentially and are not tracked (docs/design.md, section 5)
+TRACKED_GAIT = "collocated"
 
 
 def family_name(speed: float) -> str:

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 import biped_mj
 from biped_mj import jit
-from biped_mj.gait.spec import gait_sha256
+from biped_mj.gait.spec import TRACKED_GAIT, gait_sha256
 from biped_mj.gait.springs import gait_params
 from biped_mj.gait.table import StrideTable
 from biped_mj.gait.trajectory import GaitTrajectory, load_trajectory
@@ -79,7 +79,7 @@ class ClosedLoop:
     """
 
     def __init__(
-        self, robot: str, gait: str | GaitTrajectory = "collocated",
+        self, robot: str, gait: str | GaitTrajectory = TRACKED_GAIT,
         controller_factory: ControllerFactory | None = None, compiled: bool = True,
         scenario: Scenario | None = None,
     ) -> None:
@@ -247,7 +247,7 @@ class ClosedLoop:
 
 def simulate(
     robot: str,
-    gait: str | GaitTrajectory = "collocated",
+    gait: str | GaitTrajectory = TRACKED_GAIT,
     strides: int = 20,
     push: Push | None = None,
     seed: int | None = None,
