@@ -127,8 +127,18 @@ def _cmd_gait(args: argparse.Namespace) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
-    from biped_mj.app.commands import run_cmd
+    from biped_mj.app.commands import profile_run_cmd, run_cmd
 
+    if args.speed_profile is not None:
+        given = [f"--{k}" for k in ("push", "scenario", "video") if getattr(args, k)]
+        if args.gait != TRACKED_GAIT:
+            given.insert(0, "--gait")
+        if given:
+            raise UsageError(f"--speed-profile runs the family gaits it names: {given[0]} is "
+                             "not allowed with it; allowed: --robot, --strides, --seed, --out")
+        profile_run_cmd(robot=args.robot, profile=args.speed_profile, strides=args.strides,
+                        out=args.out, seed=args.seed)
+        return
     run_cmd(
         robot=args.robot, gait=args.gait, strides=args.strides, out=args.out, push=args.push,
         seed=args.seed, video=args.video, scenario=args.scenario,
@@ -255,6 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "seed; summary.json records the combined scenario")
     sp.add_argument("--video", default=None,
                     help="also render an mp4 (a file name ending in .mp4; may be inside --out)")
+    sp.add_argument("--speed-profile", default=None, metavar="V1:V2:...",
+                    help="change speed during the run (biped_mj.sim.profile): the commanded "
+                    "speed (m/s) goes piecewise linearly through these family speeds (1.5..4.5 "
+                    "in steps of 0.25), the knots evenly spaced over --strides (repeat a value "
+                    "to hold it), e.g. 2:3:2; the run steps through the collocated@V gaits one "
+                    "neighbour at a time, at most once per the event loop's settling strides; "
+                    "also writes speed_profile.png")
 
     sp = add("stability", _cmd_stability, "Floquet multipliers of the stride return map")
     robot_arg(sp)

@@ -449,6 +449,38 @@ def run_cmd(
     return ro.summary
 
 
+def profile_run_cmd(robot: str, profile: str, strides: int, out: str,
+                    seed: int | None = None) -> dict:
+    """``biped-mj run --speed-profile V1:V2:...``: the run through the family gaits of
+    ``sim.profile`` (validated first: the profile, the strides, the seed, ``out``), then
+    written atomically: ``rollout.npz``, ``summary.json`` (the profile, the per-stride
+    commanded, tracked-gait and measured speeds, the switches) and ``speed_profile.png``."""
+    check_robot(robot)
+    check_strides(strides)
+    if seed is not None:
+        check_seed(seed)
+    from biped_mj.sim.profile import parse_profile
+
+    speeds = parse_profile(profile)
+    check_output_dir(out, "run")
+    from biped_mj.analysis.profile_figures import profile_figure
+    from biped_mj.sim.profile import simulate_profile
+
+    ro = simulate_profile(robot, speeds, strides, 0 if seed is None else seed)
+    with atomic_dir(out, "run") as tmp:
+        write_npz(tmp / "rollout.npz", **ro.arrays, robot=np.array(robot))
+        write_json(tmp / "summary.json", ro.summary)
+        profile_figure(ro.summary, tmp / "speed_profile.png")
+    s = ro.summary
+    m = np.asarray(s["measured_speed_mps"], dtype=float)
+    done = np.flatnonzero(np.isfinite(m))
+    last = (f", last stride {m[done[-1]]:.3f} m/s against {s['commanded_speed_mps'][done[-1]]:.2f}"
+            " commanded" if done.size else "")
+    print(run_line(s, out).split(", speed ")[0] + f", {len(s['switches'])} gait switches"
+          + last + f" -> {os.fspath(out)}")
+    return s
+
+
 def run_line(s: dict, out: str | os.PathLike[str]) -> str:
     """The line ``biped-mj run`` prints; a fall says FELL, at which stride (counted from 0, as
     ``--push`` counts them) and why."""

@@ -1,0 +1,254 @@
+"""Speed changes within one closed-loop run: a speed profile over the built-in family gaits.
+
+A profile ``V1:V2:...:Vn`` (m/s, each a speed of ``gait.spec.FAMILY_SPEEDS``) is a commanded
+speed per stride: piecewise linear through the values, the n knots evenly spaced over the
+run's strides (knot j at stride j (N - 1) / (n - 1) of N strides; one value: held); a value
+repeated holds it. The run tracks the family gait ``collocated@V`` nearest the commanded
+speed, stepping to a neighbouring family speed (0.25 m/s apart) at most once per K strides,
+where K is the strides the held gait's event-gain closed loop takes to settle to
+``SETTLE_FRACTION``: K = ceil(ln(SETTLE_FRACTION) / ln(rho)), rho the largest closed-loop
+eigenvalue modulus of its stride-to-stride LQR (``sim.eventgains``, its last pass).
+
+Each gait has its own tracker (table, references and event gains, cached per gait). A switch
+happens at a touchdown: the compiled loop stops as the stride counter reaches the switch
+stride (right after the touchdown step), and the next tracker takes over the very same
+``TrackerState`` (phase, support leg, stride count, contact, event times, speed integral), so
+the stepping goes on in the same MjData with the other tracker's constants, compiled, at the
+same cost per step. Two things of the state belong to the gait and are set anew at the
+switch: the touchdown blend is computed again against the new gait's stance reference (the
+blend starts from the measured output error, as at any touchdown), and this stride's event
+inputs are recomputed with the new gait's gains from the last apex state.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_mj.gait.spec import FAMILY_SPEEDS, family_name, gait_sha256
+from biped_mj.gait.springs import gait_params
+from biped_mj.gait.table import StrideTable
+from biped_mj.gait.trajectory import GaitTrajectory, load_trajectory
+from biped_mj.params import check_robot
+from biped_mj.sim import eventgains
+from biped_mj.sim import loop as L
+from biped_mj.sim.rollout import CHUNK_STEPS, LOG_ROWS, ClosedLoop, Rollout
+from biped_mj.sim.summary import rollout_summary, stride_bounds, stride_speeds
+from controllers.base import FLIGHT
+from controllers.kernels import _APEX_DONE, _BLEND_PENDING, N_U, N_X
+from controllers.tracker import RunningTracker
+
+Array = NDArray[np.float64]
+
+SETTLE_FRACTION = 0.05  # the event closed loop's error left when a switch may follow (5 %)
+HANDOVER = "apex"  # where a switch hands over: "apex" (of the flight before the stride) or
+#                    "touchdown"
+FAMILY_STEP = 0.25  # m/s, neighbouring family speeds (``FAMILY_SPEEDS``)
+_PROFILE_RE = re.compile(r"^\s*[0-9.]+(\s*:\s*[0-9.]+)*\s*$")
+PROFILE_FORM = ("V1:V2:...:Vn, speeds in m/s of the built-in family (1.5..4.5 in steps of "
+                "0.25), e.g. 2:3:2")
+
+
+def parse_profile(text: str) -> tuple[float, ...]:
+    """The speeds (m/s) of a profile ``V1:V2:...``; one-line ``ValueError`` naming the bad
+    value for bad syntax or a speed outside the family."""
+    if not isinstance(text, str) or not _PROFILE_RE.match(text):
+        raise ValueError(f"--speed-profile {text!r}: bad syntax; allowed: {PROFILE_FORM}")
+    speeds = []
+    for part in text.split(":"):
+        try:
+            v = float(part)
+        except ValueError:
+            raise ValueError(f"--speed-profile {text!r}: {part.strip()!r} is not a number; "
+                             f"allowed: {PROFILE_FORM}") from None
+        match = [s for s in FAMILY_SPEEDS if abs(s - v) < 1e-9]
+        if not match:
+            raise ValueError(f"--speed-profile {text!r}: {part.strip()} m/s is not a speed of "
+                             f"the built-in family; allowed: {PROFILE_FORM}")
+        speeds.append(match[0])
+    return tuple(speeds)
+
+
+def commanded_speeds(profile: tuple[float, ...], strides: int) -> Array:
+    """(strides,) m/s: the commanded speed of each stride (the module docstring's profile)."""
+    if len(profile) == 1 or strides == 1:
+        return np.full(strides, profile[0])
+    knots = np.linspace(0.0, strides - 1, len(profile))
+    return np.interp(np.arange(strides), knots, np.asarray(profile))
+
+
+def _gains_record(robot: str, traj: GaitTrajectory) -> dict[str, Any]:
+    """The cached record of ``eventgains.event_gains`` for ``traj`` (computed if absent)."""
+    eventgains.event_gains(robot, traj, ClosedLoop)
+    key = (f"{robot}-{gait_sha256(traj.spec)[:32]}-{eventgains._code_digest()}"
+           f"-v{eventgains.CACHE_VERSION}")
+    path = eventgains.cache_dir() / "event_gains" / f"{key}.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):  # a read-only cache: computed again, not stored
+        return eventgains.compute_event_gains(robot, traj, ClosedLoop)
+
+
+def settle_strides(record: dict[str, Any]) -> int:
+    """Strides the event closed loop of a gains record takes to settle to ``SETTLE_FRACTION``
+    (its slowest eigenvalue); ``ValueError`` for a gait without event feedback or an
+    unstable one."""
+    if record.get("failed") or not record.get("passes"):
+        raise ValueError(f"the gait has no event feedback: {record.get('failed', 'no record')}")
+    rho = max(record["passes"][-1]["eig_closed_abs"])
+    if not 0.0 < rho < 1.0:
+        raise ValueError(f"event closed loop not stable: slowest |eigenvalue| {rho:.3f}")
+    return max(1, math.ceil(math.log(SETTLE_FRACTION) / math.log(rho)))
+
+
+class _Gait:
+    """One family gait's tracker, its settle strides K and its slowest eigenvalue."""
+
+    def __init__(self, loop: ClosedLoop, speed: float) -> None:
+        robot = loop.robot
+        self.speed = speed
+        self.traj = load_trajectory(family_name(speed), robot)
+        params = gait_params(self.traj.spec, robot)
+        if params != loop.params:
+            raise ValueError(f"{family_name(speed)}: its knee spring differs from the first "
+                             "gait's; a profile needs one plant")
+        model = loop.model
+        table = StrideTable.from_trajectory(self.traj, model)
+        limits = loop.m.actuator_ctrlrange[:, 1] / loop.scenario.actuation.limit_scale
+        gains = eventgains.event_gains(robot, self.traj, ClosedLoop)
+        self.tracker = RunningTracker(model, table, limits, gains)
+        rec = _gains_record(robot, self.traj)
+        self.rho = float(max(rec["passes"][-1]["eig_closed_abs"])) if rec.get("passes") else 1.0
+        try:
+            self.settle = settle_strides(rec)
+        except ValueError as err:
+            raise ValueError(f"speed profile: {family_name(speed)} on Robot {robot}: {err}; "
+                             "allowed: family gaits with event feedback") from None
+
+
+def _hand_over(old: RunningTracker, new: RunningTracker) -> None:
+    """``new`` takes over ``old``'s state at a touchdown: the blend recomputed against the new
+    stance reference, this stride's event inputs from the new gait's gains."""
+    st = old.state
+    new.state = st
+    st.si[_BLEND_PENDING] = 1
+    c = new.consts
+    z = st.sf[6]  # _Z_SPEED: the speed integral (m/s)
+    for i in range(N_U):
+        a = c.u_ff[i] - c.k_event[i, N_X] * z
+        for j in range(N_X):
+            a -= c.k_event[i, j] * (st.x_apex[j] - c.x_ref[j])
+        st.u[i] = min(max(a, c.u_min[i]), c.u_max[i])
+
+
+def _nearest(speed: float) -> float:
+    return min(FAMILY_SPEEDS, key=lambda s: abs(s - speed))
+
+
+def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
+                     seed: int | None = 0, progress: bool = False) -> Rollout:
+    """Run ``strides`` strides closed loop through the speed ``profile`` (``parse_profile``'s
+    form or its tuple); returns the log and a summary with ``speed_profile``, per stride
+    ``commanded_speed_mps``, ``gait_speed_mps`` (the family gait tracked) and
+    ``measured_speed_mps`` (NaN for a stride not completed), the ``switches`` [(stride, from,
+    to)], each gait's ``settle_strides`` and slowest eigenvalue, plus
+    ``sim.summary.rollout_summary``'s numbers."""
+    check_robot(robot)
+    prof = parse_profile(profile) if isinstance(profile, str) else tuple(profile)
+    commanded = commanded_speeds(prof, strides)
+    v0 = _nearest(float(commanded[0]))
+    loop = ClosedLoop(robot, family_name(v0))
+    gaits: dict[float, _Gait] = {}
+
+    def gait(v: float) -> _Gait:
+        if v not in gaits:
+            gaits[v] = _Gait(loop, v)
+        return gaits[v]
+
+    g = gait(v0)
+    loop.ctl = g.tracker
+    loop.start(seed)
+    # the schedule: at most one neighbour step per K strides of the gait held
+    held = np.empty(strides)
+    switches: list[tuple[int, float, float]] = []
+    v, last = v0, 0
+    for s in range(strides):
+        target = _nearest(float(commanded[s]))
+        if target != v and s - last >= gait(v).settle:
+            nv = round(float(v + FAMILY_STEP * np.sign(target - v)), 2)
+            switches.append((s, v, nv))
+            v, last = nv, s
+            gait(v)
+        held[s] = v
+    m = loop.m
+    horizon = (strides + 1) * max(gait(x).tracker.table.stride for x in gaits) * 1.5
+    n_max = int(np.ceil(horizon / m.opt.timestep))
+    log = L.new_log(m, min(n_max, LOG_ROWS))
+    pending = list(switches)
+    wall0 = time.perf_counter()
+    while loop.vi[L.N_STEPS] < n_max and loop.ctl.stride < strides and not loop.fell:
+        ctl = loop.ctl
+        # the hand-over: at the switch stride's touchdown, or at the apex of the flight before
+        # it (the step after the apex is detected), stepping one step at a time in that stride
+        near = bool(pending) and ctl.stride >= pending[0][0] - (HANDOVER == "apex")
+        if near and (HANDOVER == "touchdown" or (
+                ctl.phase == FLIGHT and ctl.state.si[_APEX_DONE] == 1) or (
+                ctl.stride >= pending[0][0])):
+            s, _, nv = pending.pop(0)
+            _hand_over(ctl, gaits[nv].tracker)
+            loop.ctl = gaits[nv].tracker
+            continue
+        stop = (pending[0][0] - (HANDOVER == "apex")) if pending else strides
+        n = int(loop.vi[L.N_STEPS])
+        if n + CHUNK_STEPS > len(log.t):
+            log = L.grow_log(log, min(2 * len(log.t), n_max))
+        if near:  # one step at a time until the apex
+            loop.advance(log, n + 1, strides)
+        else:
+            loop.advance(log, min(n + CHUNK_STEPS, n_max), stop)
+        if progress:
+            print(f"\rrobot {robot}: stride {loop.ctl.stride}/{strides}", end="", flush=True)
+    if progress:
+        print()
+    wall = time.perf_counter() - wall0
+    n = int(loop.vi[L.N_STEPS])
+    arrays = {k: a[:n] for k, a in log._asdict().items()}
+    measured = np.full(strides, np.nan)
+    bounds = stride_bounds(arrays["stride"])
+    for (s0, _), sp in zip(bounds, stride_speeds(arrays), strict=True):
+        k = int(arrays["stride"][s0])
+        if k < strides:
+            measured[k] = sp
+    summary: dict[str, Any] = {
+        "robot": robot,
+        "gait": family_name(v0),
+        "speed_profile": ":".join(f"{x:g}" for x in prof),
+        "speed_profile_mps": list(prof),
+        "strides_requested": strides,
+        "seed": seed,
+        "push": None,
+        "timestep_s": float(m.opt.timestep),
+        "compiled_loop": loop.compiled,
+        "settle_fraction": SETTLE_FRACTION,
+        "gaits": {family_name(x): {"settle_strides": gr.settle, "slowest_eig_abs": gr.rho,
+                                   "gait_sha256": gait_sha256(gr.traj.spec)}
+                  for x, gr in sorted(gaits.items())},
+        "switches": [{"stride": s, "from_mps": a, "to_mps": b} for s, a, b in switches],
+        "commanded_speed_mps": commanded.tolist(),
+        "gait_speed_mps": held.tolist(),
+        "measured_speed_mps": measured.tolist(),
+        "strides_completed": int(loop.ctl.stride),
+        "fell": loop.fell,
+        "fall_reason": loop.reason,
+        "sim_steps": n,
+        "sim_wall_time_s": wall,
+    }
+    ro = Rollout(robot, arrays, summary)
+    ro.summary.update(rollout_summary(ro))
+    return ro
