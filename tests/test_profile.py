@@ -48,7 +48,8 @@ def test_settle_strides_from_slowest_eigenvalue() -> None:
         settle_strides({"failed": "fell", "passes": []})
 
 
-@pytest.mark.parametrize(("robot", "profile", "strides"), [("I", "2:2.5:2", 110)])
+@pytest.mark.parametrize(("robot", "profile", "strides"),
+                         [("I", "2:2.5:2", 110), ("II", "3.5:4:3.5", 200)])
 def test_profile_run_no_fall_and_holds(robot: str, profile: str, strides: int) -> None:
     ro = simulate_profile(robot, profile, strides)
     s = ro.summary

@@ -17,7 +17,14 @@ the stepping goes on in the same MjData with the other tracker's constants, comp
 same cost per step. Two things of the state belong to the gait and are set anew at the
 switch: the touchdown blend is computed again against the new gait's stance reference (the
 blend starts from the measured output error, as at any touchdown), and this stride's event
-inputs are recomputed with the new gait's gains from the last apex state.
+inputs are recomputed with the new gait's gains from the last apex state. (``HANDOVER =
+"apex"`` hands over at the apex of the flight before instead, stepping that stride one step at
+a time; measured no better: Robot II holds 3.5-4.0 m/s within 0.1 % handing over at the
+touchdown, within 2.6 % at the apex, where the switch stride itself mixes both gaits.)
+
+A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; Robot II
+at 2.00, 2.75, 3.00, 3.25 and 4.50 m/s with the present code) cannot be part of a profile: the
+run is refused with a one-line ``ValueError`` naming it before a step is taken.
 """
 
 from __future__ import annotations
@@ -47,8 +54,8 @@ from controllers.tracker import RunningTracker
 Array = NDArray[np.float64]
 
 SETTLE_FRACTION = 0.05  # the event closed loop's error left when a switch may follow (5 %)
-HANDOVER = "apex"  # where a switch hands over: "apex" (of the flight before the stride) or
-#                    "touchdown"
+HANDOVER = "touchdown"  # where a switch hands over: "touchdown" (of the switch stride) or
+#                         "apex" (of the flight before it)
 FAMILY_STEP = 0.25  # m/s, neighbouring family speeds (``FAMILY_SPEEDS``)
 _PROFILE_RE = re.compile(r"^\s*[0-9.]+(\s*:\s*[0-9.]+)*\s*$")
 PROFILE_FORM = ("V1:V2:...:Vn, speeds in m/s of the built-in family (1.5..4.5 in steps of "
@@ -156,8 +163,9 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
     """Run ``strides`` strides closed loop through the speed ``profile`` (``parse_profile``'s
     form or its tuple); returns the log and a summary with ``speed_profile``, per stride
     ``commanded_speed_mps``, ``gait_speed_mps`` (the family gait tracked) and
-    ``measured_speed_mps`` (NaN for a stride not completed), the ``switches`` [(stride, from,
-    to)], each gait's ``settle_strides`` and slowest eigenvalue, plus
+    ``measured_speed_mps`` (the hip's mean forward speed over the stride, touchdown to
+    touchdown; NaN for stride 0, which starts at mid-stance, and strides not completed),
+    the ``switches`` [(stride, from, to)], each gait's ``settle_strides`` and slowest eigenvalue, plus
     ``sim.summary.rollout_summary``'s numbers."""
     check_robot(robot)
     prof = parse_profile(profile) if isinstance(profile, str) else tuple(profile)
