@@ -165,7 +165,8 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
     ``commanded_speed_mps``, ``gait_speed_mps`` (the family gait tracked) and
     ``measured_speed_mps`` (the hip's mean forward speed over the stride, touchdown to
     touchdown; NaN for stride 0, which starts at mid-stance, and strides not completed),
-    the ``switches`` [(stride, from, to)], each gait's ``settle_strides`` and slowest eigenvalue, plus
+    the ``switches`` [(stride, from, to)], each gait's ``settle_strides`` and slowest
+    eigenvalue, plus
     ``sim.summary.rollout_summary``'s numbers."""
     check_robot(robot)
     prof = parse_profile(profile) if isinstance(profile, str) else tuple(profile)
