@@ -22,6 +22,17 @@ inputs are recomputed with the new gait's gains from the last apex state. (``HAN
 a time; measured no better: Robot II holds 3.5-4.0 m/s within 0.1 % handing over at the
 touchdown, within 2.6 % at the apex, where the switch stride itself mixes both gaits.)
 
+The speed target is not stepped: after a switch the new tracker's speed target and reference
+apex speed (``TrackerConsts.v_target``, ``x_ref[0]``) start at the old gait's and move to its
+own linearly over its K strides (``RAMP``; the constants replaced between strides, the arrays'
+types unchanged). Without it a switch down at speed falls (Robot I 3.25 -> 3.00 and 4.50 ->
+4.25 m/s, within two strides: the stepped 8 % speed error is outside what the linear stride
+controller holds); with it both hold.
+
+What a switch cannot bridge: where the family's timing jumps between neighbours (Robot I 2.50
+-> 2.75 m/s: stance 0.277 -> 0.166 s, flight 0.051 -> 0.084 s; Robot II 2.25 -> 2.50 falls
+too), the run falls within a few strides of the switch, in either direction.
+
 A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; Robot II
 at 2.00, 2.75, 3.00, 3.25 and 4.50 m/s with the present code) cannot be part of a profile: the
 run is refused with a one-line ``ValueError`` naming it before a step is taken.
@@ -56,6 +67,8 @@ Array = NDArray[np.float64]
 SETTLE_FRACTION = 0.05  # the event closed loop's error left when a switch may follow (5 %)
 HANDOVER = "touchdown"  # where a switch hands over: "touchdown" (of the switch stride) or
 #                         "apex" (of the flight before it)
+RAMP = True  # after a switch the speed target moves from the old gait's speed to the new
+#               one's over the new gait's settle strides K (False: a step)
 FAMILY_STEP = 0.25  # m/s, neighbouring family speeds (``FAMILY_SPEEDS``)
 _PROFILE_RE = re.compile(r"^\s*[0-9.]+(\s*:\s*[0-9.]+)*\s*$")
 PROFILE_FORM = ("V1:V2:...:Vn, speeds in m/s of the built-in family (1.5..4.5 in steps of "
@@ -130,6 +143,7 @@ class _Gait:
         limits = loop.m.actuator_ctrlrange[:, 1] / loop.scenario.actuation.limit_scale
         gains = eventgains.event_gains(robot, self.traj, ClosedLoop)
         self.tracker = RunningTracker(model, table, limits, gains)
+        self.consts = self.tracker.consts  # its own, unramped
         rec = _gains_record(robot, self.traj)
         self.rho = float(max(rec["passes"][-1]["eig_closed_abs"])) if rec.get("passes") else 1.0
         try:
@@ -152,6 +166,15 @@ def _hand_over(old: RunningTracker, new: RunningTracker) -> None:
         for j in range(N_X):
             a -= c.k_event[i, j] * (st.x_apex[j] - c.x_ref[j])
         st.u[i] = min(max(a, c.u_min[i]), c.u_max[i])
+
+
+def _ramped(g: _Gait, offset: float) -> Any:
+    """``g``'s constants with its speed target and reference apex speed moved by ``offset``
+    m/s (arrays of the same types: the compiled loop takes them as they are)."""
+    c = g.consts
+    x_ref = c.x_ref.copy()
+    x_ref[0] += offset
+    return c._replace(x_ref=x_ref, v_target=c.v_target + offset)
 
 
 def _nearest(speed: float) -> float:
@@ -200,20 +223,33 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
     n_max = int(np.ceil(horizon / m.opt.timestep))
     log = L.new_log(m, min(n_max, LOG_ROWS))
     pending = list(switches)
+    ramp: list[Any] = []  # [gait, first stride, strides, offset at the start (m/s)]
     wall0 = time.perf_counter()
     while loop.vi[L.N_STEPS] < n_max and loop.ctl.stride < strides and not loop.fell:
         ctl = loop.ctl
+        if ramp:  # the target moves from the old gait's speed to the new one's, per stride
+            gr, s0, n_r, off = ramp
+            frac = min(max((ctl.stride - s0 + 1) / n_r, 0.0), 1.0)
+            ctl.consts = _ramped(gr, off * (1.0 - frac))
+            if frac >= 1.0:
+                ramp = []
         # the hand-over: at the switch stride's touchdown, or at the apex of the flight before
         # it (the step after the apex is detected), stepping one step at a time in that stride
         near = bool(pending) and ctl.stride >= pending[0][0] - (HANDOVER == "apex")
         if near and (HANDOVER == "touchdown" or (
                 ctl.phase == FLIGHT and ctl.state.si[_APEX_DONE] == 1) or (
                 ctl.stride >= pending[0][0])):
-            s, _, nv = pending.pop(0)
-            _hand_over(ctl, gaits[nv].tracker)
-            loop.ctl = gaits[nv].tracker
+            s, ov, nv = pending.pop(0)
+            gr = gaits[nv]
+            if RAMP:
+                ramp = [gr, ctl.stride, gr.settle, ov - nv]
+                gr.tracker.consts = _ramped(gr, ov - nv)
+            _hand_over(ctl, gr.tracker)
+            loop.ctl = gr.tracker
             continue
         stop = (pending[0][0] - (HANDOVER == "apex")) if pending else strides
+        if ramp:
+            stop = min(stop, ctl.stride + 1)
         n = int(loop.vi[L.N_STEPS])
         if n + CHUNK_STEPS > len(log.t):
             log = L.grow_log(log, min(2 * len(log.t), n_max))
