@@ -29,9 +29,10 @@ types unchanged). Without it a switch down at speed falls (Robot I 3.25 -> 3.00 
 4.25 m/s, within two strides: the stepped 8 % speed error is outside what the linear stride
 controller holds); with it both hold.
 
-What a switch cannot bridge: where the family's timing jumps between neighbours (Robot I 2.50
--> 2.75 m/s: stance 0.277 -> 0.166 s, flight 0.051 -> 0.084 s; Robot II 2.25 -> 2.50 falls
-too), the run falls within a few strides of the switch, in either direction.
+What a switch does not bridge (measured, seed 0): Robot I 2.50 -> 2.75 m/s, where the
+family's timing jumps (stance 0.277 -> 0.166 s, flight 0.051 -> 0.084 s), falls within a
+stride of the switch (2.75 -> 2.50 holds); Robot II 2.25 <-> 2.50 falls in both directions
+(stance 0.253 / 0.237 s).
 
 A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; Robot II
 at 2.00, 2.75, 3.00, 3.25 and 4.50 m/s with the present code) cannot be part of a profile: the
