@@ -283,9 +283,10 @@ def springs_cmd(robot: str, out: str | os.PathLike[str]) -> dict:
     return result
 
 
-FAMILY_STEP_S = 3e-3  # breakpoint spacing of the family's gait files away from touchdown
-FAMILY_DECIMALS = 9  # their channels rounded to 1e-9 (m, rad, s; 1e-7 put spline noise of
-# 1e-7 m / (70 us)^2 into the accelerations at the graded touchdown breakpoints: +10 % E_abs)
+FAMILY_STEP_S = 3e-3  # s, the largest breakpoint spacing of the family's gait files
+FAMILY_DECIMALS = 9  # their channels rounded to 1e-9 (m, rad, s; measured on the earlier files
+# with breakpoints graded towards touchdown, 1e-7 put spline noise of 1e-7 m / (70 us)^2 into
+# the accelerations at the finest breakpoints: +10 % E_abs)
 
 
 def family_file(speed: float) -> str:

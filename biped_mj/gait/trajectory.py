@@ -74,8 +74,9 @@ _CONTACT_DT = 1e-4  # s: grid of the contact check
 
 
 def load_gait(name_or_path: str, robot: str, params: Params = PARAMS) -> GaitSpec:
-    """Load and validate a gait: ``"paper"``, ``"consistent"``, ``"collocated"`` (per robot),
-    ``"collocated@V"`` (the built-in speed family, ``spec.gait_path``) or a file path.
+    """Load and validate a gait: ``"paper"``, ``"consistent"``, ``"collocated"``, ``"springs"``
+    (per robot; ``springs`` records its knee spring, ``gait.springs``), ``"collocated@V"`` (the
+    built-in speed family, ``spec.gait_path``) or a file path.
 
     Raises ``ValueError`` (one line) for a missing or corrupt file, a format error, or a gait
     this robot cannot follow (``validate``).
