@@ -17,8 +17,8 @@ from biped_mj.sim.profile import (
 )
 
 HELD_TOL = 0.03  # the measured stride speed at the end of each hold, fraction of the gait's
-# speed: the brief's 3 %; a settled single-gait run is within 0.3 % (README), so 3 % is the
-# switch's transient, not noise
+# speed: the 3 % speed band of the single-gait runs (tests/test_running.py); a settled one is
+# within 0.3 % (README), so 3 % is the switch's transient, not noise
 
 
 def test_parse_profile_forms_and_errors() -> None:
