@@ -64,8 +64,7 @@ from biped_mj.robot.model import col
 Array = NDArray[np.float64]
 
 FORMAT = "biped_mj-gait"
-VERSION = 2  # the newest version (the collocated gaits' files); 1 is read as before
-VERSIONS = (1, 2)
+VERSIONS = (1, 2)  # 1: periodic splines; 2: a spline per stride (the collocated gaits' files)
 # s: in version 2 a channel's breakpoint this close to a touchdown is that touchdown's (the
 # times of a rounded file, 9 decimals, are within 5e-10 s of it)
 BREAK_TOL = 1e-9
