@@ -198,6 +198,10 @@ class KneeSprings:
         if not isinstance(data, dict) or not {"stiffness", "rest"} <= set(data):
             raise ValueError(f"knee spring {data!r}; allowed: an object with 'stiffness' and "
                              "'rest' (numbers)")
+        for key in ("stiffness", "rest"):
+            v = data[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"knee spring {key} {v!r}; allowed: a finite number")
         return KneeSprings.of(robot, data["stiffness"], data["rest"])
 
 

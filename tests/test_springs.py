@@ -170,6 +170,9 @@ def test_spring_model_selection_and_bad_input() -> None:
         with_springs("soft")
     with pytest.raises(ValueError, match="knee spring"):
         KneeSprings.from_json("I", {"stiffness": 1.0})
+    for bad in (None, True, "1e3", float("nan")):
+        with pytest.raises(ValueError, match="knee spring stiffness"):
+            KneeSprings.from_json("I", {"stiffness": bad, "rest": 0.5})
 
 
 @pytest.mark.parametrize("flight", (False, True))
@@ -295,3 +298,20 @@ def test_analysis_split_is_the_breakdowns_e_abs(robot: str) -> None:
     got = analysis_split(robot, traj)
     assert got["knees_touchdown"] + got["rest"] == pytest.approx(got["e_abs"], rel=1e-12)
     assert got["e_abs"] == pytest.approx(energy_breakdown(robot, traj).e_abs, rel=1e-4)
+
+
+def test_malformed_spring_record_is_refused_at_load(tmp_path) -> None:
+    """A gait file whose knee-spring record is malformed is refused when the gait is loaded
+    (one line naming the value), not when a closed loop is built from it."""
+    import json
+
+    from biped_mj.gait.spec import gait_path
+    from biped_mj.gait.trajectory import load_gait
+
+    data = json.loads(gait_path("springs", "I").read_text())
+    data["springs"]["stiffness"] = None
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="knee spring stiffness None") as e:
+        load_gait(str(bad), "I")
+    assert "\n" not in str(e.value)

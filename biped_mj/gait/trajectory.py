@@ -55,6 +55,7 @@ from biped_mj.gait.spec import (
     spec_from_json,
     value_keys,
 )
+from biped_mj.gait.springs import gait_springs
 from biped_mj.io import read_json
 from biped_mj.params import PARAMS, Params, check_robot
 from biped_mj.robot.model import N_COORD, col
@@ -121,6 +122,10 @@ def validate(
             f"{where}: designed for Robot {spec.robot}, not Robot {robot}; "
             f"allowed: a gait with robot null or {robot!r}"
         )
+    try:  # a recorded knee spring must be well formed (it selects the run's spring model)
+        gait_springs(spec, robot)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
     traj = GaitTrajectory(spec, robot, params, check=False)
     t = np.unique(np.concatenate(
         [np.arange(0.0, spec.cycle_s, _CHECK_DT)] + [spec.channels[c]["t_s"] for c in CHANNELS]

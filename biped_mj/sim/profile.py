@@ -17,15 +17,16 @@ the stepping goes on in the same MjData with the other tracker's constants, comp
 same cost per step. Two things of the state belong to the gait and are set anew at the
 switch: the touchdown blend is computed again against the new gait's stance reference (the
 blend starts from the measured output error, as at any touchdown), and this stride's event
-inputs are recomputed with the new gait's gains from the last apex state. (``HANDOVER =
-"apex"`` hands over at the apex of the flight before instead, stepping that stride one step at
-a time; measured no better: Robot II holds 3.5-4.0 m/s within 0.1 % handing over at the
-touchdown, within 2.6 % at the apex, where the switch stride itself mixes both gaits.)
+inputs are recomputed with the new gait's gains from the last apex state. (Handing over at
+the apex of the flight before instead was measured no better: Robot II held 3.5-4.0 m/s within
+0.1 % handing over at the touchdown, within 2.6 % at the apex, where the switch stride itself
+mixes both gaits.)
 
 The speed target is not stepped: after a switch the new tracker's speed target and reference
 apex speed (``TrackerConsts.v_target``, ``x_ref[0]``) start at the old gait's and move to its
-own linearly over its K strides (``RAMP``; the constants replaced between strides, the arrays'
-types unchanged). Without it a switch down at speed falls (Robot I 3.25 -> 3.00 and 4.50 ->
+own linearly over its K strides (the constants replaced between strides, the arrays'
+types unchanged): the whole offset in the switch stride, none from K strides on.
+Without it a switch down at speed falls (Robot I 3.25 -> 3.00 and 4.50 ->
 4.25 m/s, within two strides: the stepped 8 % speed error is outside what the linear stride
 controller holds); with it both hold.
 
@@ -59,17 +60,12 @@ from biped_mj.sim import eventgains
 from biped_mj.sim import loop as L
 from biped_mj.sim.rollout import CHUNK_STEPS, LOG_ROWS, ClosedLoop, Rollout
 from biped_mj.sim.summary import rollout_summary, stride_bounds, stride_speeds
-from controllers.base import FLIGHT
-from controllers.kernels import _APEX_DONE, _BLEND_PENDING, N_U, N_X
+from controllers.kernels import _BLEND_PENDING, N_U, N_X
 from controllers.tracker import RunningTracker
 
 Array = NDArray[np.float64]
 
 SETTLE_FRACTION = 0.05  # the event closed loop's error left when a switch may follow (5 %)
-HANDOVER = "touchdown"  # where a switch hands over: "touchdown" (of the switch stride) or
-#                         "apex" (of the flight before it)
-RAMP = True  # after a switch the speed target moves from the old gait's speed to the new
-#               one's over the new gait's settle strides K (False: a step)
 FAMILY_STEP = 0.25  # m/s, neighbouring family speeds (``FAMILY_SPEEDS``)
 _PROFILE_RE = re.compile(r"^\s*[0-9.]+(\s*:\s*[0-9.]+)*\s*$")
 PROFILE_FORM = ("V1:V2:...:Vn, speeds in m/s of the built-in family (1.5..4.5 in steps of "
@@ -230,34 +226,26 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
         ctl = loop.ctl
         if ramp:  # the target moves from the old gait's speed to the new one's, per stride
             gr, s0, n_r, off = ramp
-            frac = min(max((ctl.stride - s0 + 1) / n_r, 0.0), 1.0)
+            frac = min(max((ctl.stride - s0) / n_r, 0.0), 1.0)
             ctl.consts = _ramped(gr, off * (1.0 - frac))
             if frac >= 1.0:
                 ramp = []
-        # the hand-over: at the switch stride's touchdown, or at the apex of the flight before
-        # it (the step after the apex is detected), stepping one step at a time in that stride
-        near = bool(pending) and ctl.stride >= pending[0][0] - (HANDOVER == "apex")
-        if near and (HANDOVER == "touchdown" or (
-                ctl.phase == FLIGHT and ctl.state.si[_APEX_DONE] == 1) or (
-                ctl.stride >= pending[0][0])):
+        # the hand-over, at the switch stride's touchdown (the compiled segment stops there)
+        if pending and ctl.stride >= pending[0][0]:
             s, ov, nv = pending.pop(0)
             gr = gaits[nv]
-            if RAMP:
-                ramp = [gr, ctl.stride, gr.settle, ov - nv]
-                gr.tracker.consts = _ramped(gr, ov - nv)
+            ramp = [gr, ctl.stride, gr.settle, ov - nv]
+            gr.tracker.consts = _ramped(gr, ov - nv)
             _hand_over(ctl, gr.tracker)
             loop.ctl = gr.tracker
             continue
-        stop = (pending[0][0] - (HANDOVER == "apex")) if pending else strides
+        stop = pending[0][0] if pending else strides
         if ramp:
             stop = min(stop, ctl.stride + 1)
         n = int(loop.vi[L.N_STEPS])
         if n + CHUNK_STEPS > len(log.t):
             log = L.grow_log(log, min(2 * len(log.t), n_max))
-        if near:  # one step at a time until the apex
-            loop.advance(log, n + 1, strides)
-        else:
-            loop.advance(log, min(n + CHUNK_STEPS, n_max), stop)
+        loop.advance(log, min(n + CHUNK_STEPS, n_max), stop)
         if progress:
             print(f"\rrobot {robot}: stride {loop.ctl.stride}/{strides}", end="", flush=True)
     if progress:
