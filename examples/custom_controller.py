@@ -43,7 +43,7 @@ class HoldPose:
 
 def main(robot: str = "I", strides: int = 3) -> Rollout:
     """Run ``HoldPose`` on ``robot`` for up to ``strides`` strides and print the outcome."""
-    ro = simulate(robot, strides=strides, controller_factory=HoldPose,
+    ro = simulate(robot, "consistent", strides=strides, controller_factory=HoldPose,
                   progress=False)
     s = ro.summary
     outcome = f"fell ({s['fall_reason']})" if s["fell"] else "still running"
