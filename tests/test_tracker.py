@@ -4,6 +4,7 @@ gains from the gait's linearised apex return map (``biped_mj.sim.eventgains``)."
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -93,7 +94,19 @@ def test_event_gains_cached_by_gait(tmp_path, monkeypatch: pytest.MonkeyPatch) -
     traj = load_trajectory("collocated", "II")
     a = eventgains.event_gains("II", traj, ClosedLoop)
     files = list((tmp_path / "event_gains").glob("II-*.json"))
-    assert len(files) == 1
+    assert files == [eventgains.cache_path("II", traj, ClosedLoop)]
     b = eventgains.event_gains("II", traj, ClosedLoop)
     assert a == b
     assert np.any(np.asarray(a.k_event) != 0.0)
+    # the second load is the file's: a record edited on disk comes back as edited
+    rec = json.loads(files[0].read_text())
+    rec["k_event"] = (2.0 * np.asarray(rec["k_event"])).tolist()
+    files[0].write_text(json.dumps(rec))
+    c = eventgains.event_gains("II", traj, ClosedLoop)
+    assert np.array_equal(np.asarray(c.k_event), 2.0 * np.asarray(a.k_event))
+
+    # another loop class is another closed loop: another key
+    class OtherLoop(ClosedLoop):
+        pass
+
+    assert eventgains.cache_path("II", traj, OtherLoop) != files[0]

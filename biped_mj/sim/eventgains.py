@@ -30,6 +30,7 @@ keyed on the gait's SHA-256 and the controller's sources.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -68,9 +69,10 @@ FD_STEP_U = (0.01, 0.002)  # of the inputs: rad, m
 SETTLE_STRIDES = 20  # strides of the closed loop to reach its steady cycle (operating point)
 AVERAGE_STRIDES = 6  # the last apexes averaged for the operating point
 MAX_STEPS_PER_APEX = 3000  # physics steps without an apex that make the procedure give up
-_SOURCES = ("controllers/kernels.py", "controllers/fastpath.py", "controllers/tracker.py",
-            "controllers/gains.py", "biped_mj/sim/eventgains.py", "biped_mj/sim/loop.py")
-CACHE_VERSION = 1
+# the packages whose sources key the cache: the procedure's closed loop runs through the
+# plant, the rules, the model, the gait's table and the tracker, so any of them may change it
+_PACKAGES = ("biped_mj", "controllers")
+CACHE_VERSION = 2
 
 
 def cache_dir() -> Path:
@@ -82,12 +84,27 @@ def cache_dir() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "biped_mj"
 
 
+@functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
+    """16 hex digits of every Python source of ``_PACKAGES`` (paths and bytes) and the MuJoCo
+    and numpy versions (conservative: an edit anywhere recomputes the gains, 2-4 s a gait)."""
     root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
-    for rel in _SOURCES:
-        h.update((root / rel).read_bytes())
+    for pkg in _PACKAGES:
+        for path in sorted((root / pkg).rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+    h.update(f"mujoco {mujoco.__version__} numpy {np.__version__}".encode())
     return h.hexdigest()[:16]
+
+
+def cache_path(robot: str, traj: GaitTrajectory, loop_class: LoopClass) -> Path:
+    """The cache file of ``traj``'s event gains on ``robot`` run by ``loop_class``: keyed on
+    the gait's SHA-256, the code (``_code_digest``) and the loop class's name."""
+    loop = hashlib.sha256(f"{loop_class.__module__}.{loop_class.__qualname__}".encode())
+    key = (f"{robot}-{gait_sha256(traj.spec)[:32]}-{_code_digest()}-{loop.hexdigest()[:8]}"
+           f"-v{CACHE_VERSION}")
+    return cache_dir() / "event_gains" / f"{key}.json"
 
 
 class _Probe:
@@ -272,12 +289,10 @@ def _liftoff_speed(robot: str, traj: GaitTrajectory) -> float:
     return float(cv[0, 0])
 
 
-def event_gains_note(robot: str, traj: GaitTrajectory) -> str:
+def event_gains_note(robot: str, traj: GaitTrajectory, loop_class: LoopClass) -> str:
     """Why ``event_gains`` gave ``traj`` no event feedback ('' when it did or is not cached)."""
-    key = f"{robot}-{gait_sha256(traj.spec)[:32]}-{_code_digest()}-v{CACHE_VERSION}"
-    path = cache_dir() / "event_gains" / f"{key}.json"
     try:
-        return str(json.loads(path.read_text()).get("failed", ""))
+        return str(json.loads(cache_path(robot, traj, loop_class).read_text()).get("failed", ""))
     except (OSError, ValueError):
         return ""
 
@@ -305,8 +320,15 @@ def event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
     ``compute_event_gains``, from the cache when it holds this gait and code. A gait whose
     closed loop falls during the procedure (a gait with a tangential landing, such as the
     ``consistent`` ones) gets no event feedback; ``event_gains_note`` says why."""
-    key = f"{robot}-{gait_sha256(traj.spec)[:32]}-{_code_digest()}-v{CACHE_VERSION}"
-    path = cache_dir() / "event_gains" / f"{key}.json"
+    return gains_from_record(robot, traj, gains_record(robot, traj, loop_class, use_cache))
+
+
+def gains_record(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
+                 use_cache: bool = True) -> dict[str, Any]:
+    """The record of the event-gain procedure for ``traj`` (``compute_event_gains``'s, or
+    ``{"failed": why, ...}`` with zero gains for a gait the closed loop cannot hold), read
+    from the cache (``cache_path``) when it holds it, else computed and stored."""
+    path = cache_path(robot, traj, loop_class)
     rec = None
     if use_cache and path.is_file():
         try:
@@ -327,6 +349,11 @@ def event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass,
                 io.write_json(path, rec)
             except OSError:
                 pass  # a read-only cache: computed again next time
+    return rec
+
+
+def gains_from_record(robot: str, traj: GaitTrajectory, rec: dict[str, Any]) -> TrackerGains:
+    """The tracker's gains: ``derive_gains`` for ``traj`` plus the event gains of ``rec``."""
     from biped_mj.gait.table import StrideTable
     from biped_mj.robot.model import Biped
 

@@ -42,7 +42,6 @@ run is refused with a one-line ``ValueError`` naming it before a step is taken.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
@@ -54,7 +53,7 @@ from numpy.typing import NDArray
 from biped_mj.gait.spec import FAMILY_SPEEDS, family_name, gait_sha256
 from biped_mj.gait.springs import gait_params
 from biped_mj.gait.table import StrideTable
-from biped_mj.gait.trajectory import GaitTrajectory, load_trajectory
+from biped_mj.gait.trajectory import load_trajectory
 from biped_mj.params import check_robot
 from biped_mj.sim import eventgains
 from biped_mj.sim import loop as L
@@ -100,18 +99,6 @@ def commanded_speeds(profile: tuple[float, ...], strides: int) -> Array:
     return np.interp(np.arange(strides), knots, np.asarray(profile))
 
 
-def _gains_record(robot: str, traj: GaitTrajectory) -> dict[str, Any]:
-    """The cached record of ``eventgains.event_gains`` for ``traj`` (computed if absent)."""
-    eventgains.event_gains(robot, traj, ClosedLoop)
-    key = (f"{robot}-{gait_sha256(traj.spec)[:32]}-{eventgains._code_digest()}"
-           f"-v{eventgains.CACHE_VERSION}")
-    path = eventgains.cache_dir() / "event_gains" / f"{key}.json"
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):  # a read-only cache: computed again, not stored
-        return eventgains.compute_event_gains(robot, traj, ClosedLoop)
-
-
 def settle_strides(record: dict[str, Any]) -> int:
     """Strides the event closed loop of a gains record takes to settle to ``SETTLE_FRACTION``
     (its slowest eigenvalue); ``ValueError`` for a gait without event feedback or an
@@ -138,13 +125,13 @@ class _Gait:
         model = loop.model
         table = StrideTable.from_trajectory(self.traj, model)
         limits = loop.m.actuator_ctrlrange[:, 1] / loop.scenario.actuation.limit_scale
-        gains = eventgains.event_gains(robot, self.traj, ClosedLoop)
+        rec = eventgains.gains_record(robot, self.traj, ClosedLoop)
+        gains = eventgains.gains_from_record(robot, self.traj, rec)
         self.tracker = RunningTracker(model, table, limits, gains)
         self.consts = self.tracker.consts  # its own, unramped
-        rec = _gains_record(robot, self.traj)
-        self.rho = float(max(rec["passes"][-1]["eig_closed_abs"])) if rec.get("passes") else 1.0
         try:
             self.settle = settle_strides(rec)
+            self.rho = float(max(rec["passes"][-1]["eig_closed_abs"]))
         except ValueError as err:
             raise ValueError(f"speed profile: {family_name(speed)} on Robot {robot}: {err}; "
                              "allowed: family gaits with event feedback") from None
