@@ -25,7 +25,7 @@ balance", MIT Press 1986):
 
 The result depends only on the gait (and the code): it is cached as JSON in the user cache
 directory (``$BIPED_MJ_CACHE``, else ``$XDG_CACHE_HOME/biped_mj``, else ``~/.cache/biped_mj``)
-keyed on the gait's SHA-256 and the controller's sources.
+keyed on the gait's SHA-256 and the code (``cache_path``).
 """
 
 from __future__ import annotations
