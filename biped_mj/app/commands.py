@@ -340,12 +340,16 @@ def family_cmd(robot: str, speeds: str, out: str | os.PathLike[str], start: str 
     n_ok = sum(r["success"] for r in rows)
     print(f"robot {robot}: {n_ok} of {len(rows)} speeds converged -> {out}")
     if install_builtin:
+        failed = [f"{row['speed_mps']:.2f}" for row in rows if row["file"] is None]
+        if failed:  # the built-in family names every FAMILY_SPEEDS gait: all or none
+            raise ValueError(
+                f"built-in family of Robot {robot} not replaced: {', '.join(failed)} m/s did "
+                f"not converge (the family is in {out}); allowed: a family whose every speed "
+                "converges"
+            )
         for row in rows:
             target = GAIT_DIR / builtin_file(robot, row["speed_mps"])
-            if row["file"] is not None:
-                atomic_write_text(target, (Path(out) / row["file"]).read_text())
-            elif target.exists():
-                target.unlink()
+            atomic_write_text(target, (Path(out) / row["file"]).read_text())
         print(f"robot {robot}: {n_ok} built-in collocated@V gaits -> {GAIT_DIR}")
     return rows
 
