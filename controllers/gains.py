@@ -47,6 +47,11 @@ RELEASE_FRACTION_BW = 0.01  # release threshold, fraction of body weight
 NOISE_SIGMAS_ON, NOISE_SIGMAS_OFF = 6.0, 3.0  # thresholds' margins over the force noise
 FRICTION_MU = 0.5  # friction cone of the stance torques (the optimiser's; docs/design.md §6)
 MIN_FLIGHT_FRACTION = 0.25  # fraction of the flight before a touchdown is looked for
+# strides over which a run's steady event feed-forward u_ff enters from none: the stride
+# controller's own time scale, the speed integral's horizon (``INTEGRAL_STRIDES`` of
+# ``biped_mj.sim.eventgains``, which this layer cannot import; tests/test_tracker.py holds the
+# two equal)
+FF_RAMP_STRIDES = 4.0
 # the cone projection's priorities (weight 1 / priority per stance output, JOINT_NAMES rows
 # with the torso in place of the stance hip): the torso first, then the stance leg, then the
 # swing leg, the arms last
@@ -83,6 +88,7 @@ class TrackerGains:
     u_min: tuple[float, ...] = (-0.15, -0.03)  # rad, m: lower bounds of the event inputs
     u_max: tuple[float, ...] = (0.15, 0.03)  # rad, m: upper bounds of the event inputs
     v_target: float = 2.0  # m/s
+    ramp_strides: float = FF_RAMP_STRIDES  # strides since the start over which u_ff enters
 
     def __post_init__(self) -> None:
         if not (self.omega > 0.0 and self.zeta > 0.0 and self.blend_time > 0.0):
@@ -94,6 +100,8 @@ class TrackerGains:
             raise ValueError(f"f_on = {self.f_on}, f_off = {self.f_off}: need 0 <= f_off < f_on")
         if not self.mu > 0.0:
             raise ValueError(f"mu = {self.mu}: need mu > 0")
+        if not self.ramp_strides >= 0.0:
+            raise ValueError(f"ramp_strides = {self.ramp_strides!r}: need >= 0 (0: no ramp)")
         if np.shape(self.k_event) != (N_U, N_X + 1) or len(self.x_ref) != N_X or (
                 len(self.u_ff) != N_U or len(self.u_max) != N_U or len(self.u_min) != N_U):
             raise ValueError(

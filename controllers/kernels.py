@@ -77,6 +77,9 @@ class TrackerConsts(NamedTuple):
     cone_weight: Array  # (8,): 1 / priority of each stance output (cone projection)
     x_ref: Array  # (N_X,): event state the stride controller regulates to
     u_ff: Array  # (N_U,): event inputs at the operating point
+    u_ramp: Array  # (N_U,): the gains' own u_ff, entered over the first ``ramp_strides``
+    #                strides of a run (a copy: one who sets ``u_ff`` for a stride is not ramped)
+    ramp_strides: float  # strides since the run's start over which ``u_ramp`` enters
     k_event: Array  # (N_U, N_X + 1): event gain on [x - x_ref, speed integral]
     u_min: Array  # (N_U,): lower bound of each event input
     u_max: Array  # (N_U,): upper bound of each event input
@@ -166,11 +169,16 @@ def _smooth(x: float) -> tuple[float, float, float]:
 
 
 @kernel(inline="always")
-def event_inputs(c: TrackerConsts, x: Array, z: float, u: Array) -> None:
-    """Event inputs (N_U,) into ``u`` from the apex state ``x`` (N_X,) and the speed integral
-    ``z`` (m/s, summed per stride): u_ff - K [x - x_ref; z], each clipped to [u_min, u_max]."""
+def event_inputs(c: TrackerConsts, x: Array, z: float, stride: int, u: Array) -> None:
+    """Event inputs (N_U,) into ``u`` from the apex state ``x`` (N_X,), the speed integral
+    ``z`` (m/s, summed per stride) and the strides since the run's start ``stride``:
+    u_ff - (1 - r) u_ramp - K [x - x_ref; z], each clipped to [u_min, u_max], with
+    r = min(stride / ramp_strides, 1): the steady feed-forward enters linearly from none in the
+    first stride (the reference's own landing) to all of it after ``ramp_strides`` strides (a
+    placement stepped in full at the first landings halves a stance and falls)."""
+    r = 1.0 if stride >= c.ramp_strides else stride / c.ramp_strides
     for i in range(N_U):
-        a = c.u_ff[i] - c.k_event[i, N_X] * z
+        a = c.u_ff[i] - (1.0 - r) * c.u_ramp[i] - c.k_event[i, N_X] * z
         for j in range(N_X):
             a -= c.k_event[i, j] * (x[j] - c.x_ref[j])
         u[i] = min(max(a, c.u_min[i]), c.u_max[i])
@@ -214,7 +222,7 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
     if st.si[_APEX_DONE] == 1:
         st.x_apex[0] = qd[0] + dvx
         st.x_apex[1] = h + vy * vy / (2.0 * c.g)
-        event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.u)
+        event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.si[_STRIDE], st.u)
 
 
 @kernel(inline="always")
@@ -226,7 +234,7 @@ def _apex(c: TrackerConsts, st: TrackerState, t: float, vx: float, h: float) -> 
     st.x_apex[0] = vx
     st.x_apex[1] = h
     st.sf[_Z_SPEED] += vx - c.v_target
-    event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.u)
+    event_inputs(c, st.x_apex, st.sf[_Z_SPEED], st.si[_STRIDE], st.u)
     st.si[_APEX_DONE] = 1
     st.si[_N_APEX] += 1
     st.sf[_T_APEX] = t
@@ -414,8 +422,12 @@ def control_k(
             si[_LOADED] = 0
         sf[_TAU], sf[_TAU_RATE] = _stance_tau(c, st, q, st.qd_pinned)
         # lift-off at the end of the stance reference, or once the toe has unloaded past
-        # mid-stance (the COM velocity counts the toe's own rates)
-        if sf[_TAU] >= c.stance or (si[_LOADED] == 0 and sf[_TAU] > 0.5 * c.stance):
+        # mid-stance, in the reference's phase and in the time spent in this stance (a run
+        # starts at mid-stance: the phase test alone is met at once, and the toe force
+        # bouncing in the first physics steps would read as a lift-off while standing); the
+        # COM velocity counts the toe's own rates
+        early = sf[_TAU] > 0.5 * c.stance and t - sf[_T_TOUCHDOWN] > 0.5 * c.stance
+        if sf[_TAU] >= c.stance or (si[_LOADED] == 0 and early):
             _liftoff(c, st, t)
             sf[_Y_TOE_LO] = q[1]
     if si[_PHASE] == FLIGHT:

@@ -34,9 +34,11 @@ accelerations while the passive coordinates follow physics.
   state x = [forward COM speed, COM apex height] and a speed integral set two inputs, the
   landing toe's forward placement (an angle of the landing leg) and a push-off extension of
   the next stance leg, u = u_ff - K [x - x_ref; z], K from a discrete LQR on the closed
-  loop's own apex return map (``biped_mj.sim.eventgains``). In flight x is updated from the
-  ballistic invariants every step, and the swing toe reaches down by the predicted excess of
-  the COM height at the nominal touchdown.
+  loop's own apex return map (``biped_mj.sim.eventgains``); u_ff enters linearly over the
+  first ``TrackerGains.ramp_strides`` strides of a run (``kernels.event_inputs``: stepped in
+  full at the first landings it halved Robot II's stance at 2 m/s and fell). In flight x is
+  updated from the ballistic invariants every step, and the swing toe reaches down by the
+  predicted excess of the COM height at the nominal touchdown.
 
 How each number is derived and what was measured: docs/design.md, section 5. The whole
 per-step law is one numba kernel (``controllers.kernels.control_k``); ``RunningTracker``
@@ -151,6 +153,7 @@ class RunningTracker:
             mu=float(g.mu), f_min=float(g.f_min),
             cone_weight=1.0 / np.asarray(CONE_PRIORITY, dtype=float),
             x_ref=np.asarray(g.x_ref, dtype=float), u_ff=np.asarray(g.u_ff, dtype=float),
+            u_ramp=np.asarray(g.u_ff, dtype=float), ramp_strides=float(g.ramp_strides),
             k_event=np.ascontiguousarray(np.asarray(g.k_event, dtype=float)),
             u_min=np.asarray(g.u_min, dtype=float), u_max=np.asarray(g.u_max, dtype=float),
             v_target=float(g.v_target),

@@ -299,3 +299,34 @@ def test_unseen_step_up_and_ramp_up_are_run_over(robot):
         s = simulate(robot, "collocated", strides=15, seed=0, progress=False,
                      scenario=scenario).summary
         assert not s["fell"], (terrain, s["fall_reason"])
+
+
+def test_first_liftoff_not_while_standing_at_the_start():
+    """A run starts at the reference's mid-stance, where the early lift-off test's phase
+    condition (tau past half the stance) already holds; on Robot II collocated@2.75 the toe
+    force bounces in the first physics steps (57 -> 0 -> 437 N). The unload counts as a
+    lift-off only after half a stance in this stance, so the first lift-off is not before
+    the half stance the reference has left (exact: the rule itself, no tolerance)."""
+    traj = load_trajectory("collocated@2.75", "II")
+    table = StrideTable.from_trajectory(traj, Biped("II"))
+    ro = simulate("II", traj, strides=1, seed=0, progress=False)
+    liftoffs = [t for kind, t in ro.summary["events"] if kind == "liftoff"]
+    assert liftoffs and liftoffs[0] > 0.5 * table.stance
+
+
+def test_feedforward_ramped_in_at_the_start():
+    """Robot II collocated@2.00: with the steady placement (about -0.02 rad) applied in full
+    from the first landings the stance halved (0.135 vs 0.288 s) and it fell within 1-3
+    strides; ramped in, it runs 20 strides with every stance within 20 % of the gait's
+    (measured at most +13 %, the first one from the mid-stance start; the defect was -53 %)."""
+    traj = load_trajectory("collocated@2.00", "II")
+    table = StrideTable.from_trajectory(traj, Biped("II"))
+    ro = simulate("II", traj, strides=20, seed=0, progress=False)
+    s = ro.summary
+    assert not s["fell"], s["fall_reason"]
+    ev = s["events"]
+    tds = [t for kind, t in ev if kind == "touchdown"]
+    los = [t for kind, t in ev if kind == "liftoff"][1:]
+    stances = np.array([lo - td for td, lo in zip(tds, los, strict=False)])
+    assert len(stances) >= 19
+    assert np.all(np.abs(stances / table.stance - 1.0) < 0.2), stances

@@ -54,7 +54,8 @@ def test_contact_thresholds_clear_noise_and_weight() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [({"omega": 0.0}, "omega"), ({"omega": 30.0, "f_on": 5.0, "f_off": 6.0}, "f_on"),
-     ({"omega": 30.0, "mu": 0.0}, "mu"), ({"omega": 30.0, "k_event": ((0.0,),)}, "k_event")],
+     ({"omega": 30.0, "mu": 0.0}, "mu"), ({"omega": 30.0, "k_event": ((0.0,),)}, "k_event"),
+     ({"omega": 30.0, "ramp_strides": -1.0}, "ramp_strides")],
 )
 def test_bad_gains_are_a_value_error(kwargs: dict, name: str) -> None:
     """Gains the kernel cannot use are refused when made, with the bad value named."""
@@ -110,3 +111,37 @@ def test_event_gains_cached_by_gait(tmp_path, monkeypatch: pytest.MonkeyPatch) -
         pass
 
     assert eventgains.cache_path("II", traj, OtherLoop) != files[0]
+
+
+def test_feedforward_ramp_is_the_stride_loops_time_scale() -> None:
+    """The feed-forward's start ramp is the speed integral's horizon (one time scale of the
+    stride controller, not a second one), and the procedure's probes at its settled cycle
+    start past the ramp (else its input matrix B would come out scaled by the ramp)."""
+    assert G.FF_RAMP_STRIDES == eventgains.INTEGRAL_STRIDES
+    assert eventgains.SETTLE_STRIDES > G.FF_RAMP_STRIDES
+
+
+def test_feedforward_enters_linearly_over_the_ramp() -> None:
+    """At the reference apex state and a zero speed integral the event inputs are r u_ff,
+    r = min(stride / ramp_strides, 1): none in the first stride, all from the ramp's end on
+    (exact arithmetic: 1e-12 is rounding); a u_ff set on the constants for a stride (the
+    procedure's probes) enters in full at any stride."""
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.model import Biped
+    from controllers.kernels import N_U, event_inputs
+    from controllers.tracker import RunningTracker
+
+    model = Biped("I")
+    table = StrideTable.from_trajectory(load_trajectory("collocated", "I"), model)
+    base = derive_gains(table.stance, table.stride - table.stance, WEIGHT, 2.0)
+    u_ff = (0.02, 0.004)  # rad, m: inside the default bounds
+    gains = TrackerGains(**{**base.__dict__, "x_ref": (2.0, 1.0), "u_ff": u_ff})
+    c = RunningTracker(model, table, np.full(8, 1e9), gains).consts
+    u = np.zeros(N_U)
+    n = G.FF_RAMP_STRIDES
+    for stride in (0, 1, 2, int(n), int(n) + 5):
+        event_inputs(c, c.x_ref.copy(), 0.0, stride, u)
+        np.testing.assert_allclose(u, min(stride / n, 1.0) * np.asarray(u_ff), atol=1e-12)
+    c.u_ff[:] = 0.0  # a probe's held inputs: the ramp takes the gains' own u_ff away
+    event_inputs(c, c.x_ref.copy(), 0.0, int(n) + 1, u)
+    np.testing.assert_allclose(u, 0.0, atol=1e-12)
