@@ -36,7 +36,7 @@ stride of the switch (2.75 -> 2.50 holds); Robot II 2.25 <-> 2.50 falls in both 
 (stance 0.253 / 0.237 s).
 
 A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; Robot II
-at 2.00, 2.75, 3.00, 3.25 and 4.50 m/s with the present code) cannot be part of a profile: the
+at 2.75, 3.00 and 3.25 m/s with the present code) cannot be part of a profile: the
 run is refused with a one-line ``ValueError`` naming it before a step is taken.
 """
 
@@ -59,7 +59,7 @@ from biped_mj.sim import eventgains
 from biped_mj.sim import loop as L
 from biped_mj.sim.rollout import CHUNK_STEPS, LOG_ROWS, ClosedLoop, Rollout
 from biped_mj.sim.summary import rollout_summary, stride_bounds, stride_speeds
-from controllers.kernels import _BLEND_PENDING, N_U, N_X
+from controllers.kernels import _BLEND_PENDING, _STRIDE, _Z_SPEED, event_inputs
 from controllers.tracker import RunningTracker
 
 Array = NDArray[np.float64]
@@ -143,13 +143,7 @@ def _hand_over(old: RunningTracker, new: RunningTracker) -> None:
     st = old.state
     new.state = st
     st.si[_BLEND_PENDING] = 1
-    c = new.consts
-    z = st.sf[6]  # _Z_SPEED: the speed integral (m/s)
-    for i in range(N_U):
-        a = c.u_ff[i] - c.k_event[i, N_X] * z
-        for j in range(N_X):
-            a -= c.k_event[i, j] * (st.x_apex[j] - c.x_ref[j])
-        st.u[i] = min(max(a, c.u_min[i]), c.u_max[i])
+    event_inputs(new.consts, st.x_apex, st.sf[_Z_SPEED], st.si[_STRIDE], st.u)
 
 
 def _ramped(g: _Gait, offset: float) -> Any:
