@@ -421,6 +421,8 @@ def test_all_writes_figures_data_and_report_into_out(
     assert "## Robustness baseline" in report and "on seeds 0 " in report
     assert {"springs.json", "breakdown.md", "springs_sweep.png", "closed_loop_robot_i.json",
             "closed_loop_robot_ii.json"} == {p.name for p in (out / "springs").iterdir()}
+    spring_run = json.loads((out / "springs" / "closed_loop_robot_i.json").read_text())
+    assert not {"sim_wall_time_s", "gait_file"} & spring_run["summary"].keys()  # committed: repeats
     assert "## Knee springs: is the paper's motive right?" in report
     assert "E_abs from the actuators' power (MuJoCo)" in report
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []

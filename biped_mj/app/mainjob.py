@@ -181,7 +181,10 @@ def knee_springs(out_dir: Path, strides: int) -> str:
         traj = load_trajectory("springs", robot)
         ro = simulate(robot, traj, strides=strides, seed=0, progress=False)
         ro.summary["gait"] = "springs"
-        run: dict[str, Any] = {"summary": ro.summary}
+        # the committed record repeats from run to run and machine to machine: no wall time,
+        # and the gait by its built-in name (its SHA-256 stays; ``rerun`` resolves the name)
+        kept = {k: v for k, v in ro.summary.items() if k not in ("sim_wall_time_s", "gait_file")}
+        run: dict[str, Any] = {"summary": kept}
         if ro.summary.get("steady_strides"):
             run["compare"] = compare(robot, traj, ro.arrays, _actuator_names(robot, traj),
                                      float(ro.summary["timestep_s"]))
