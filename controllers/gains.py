@@ -34,18 +34,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from biped_mj.params import PARAMS
 from controllers.kernels import N_U, N_X
 
 SETTLE_LEVEL = 0.05  # output error left after the settling time, fraction of the initial
 SETTLE_FRACTION = 0.25  # settling time, fraction of the stance
 LAG_MAX_RAD = 0.2  # rad, the most phase lag the loop's dead time may add at the bandwidth
-STEP_S = 1e-3  # s, the physics (and control) step: one step of sensing lag
+STEP_S = PARAMS.contact.timestep  # s, the physics (and control) step: one step of sensing lag
 DELAY_MAX_S = 2e-3  # s, the sensing delay the tracker is designed to tolerate
 TOE_FORCE_NOISE_N = 2.0  # N, std of a toe force sensor's noise (a load cell's; design value)
 TOUCH_FRACTION_BW = 0.03  # touchdown threshold, fraction of body weight
 RELEASE_FRACTION_BW = 0.01  # release threshold, fraction of body weight
 NOISE_SIGMAS_ON, NOISE_SIGMAS_OFF = 6.0, 3.0  # thresholds' margins over the force noise
-FRICTION_MU = 0.5  # friction cone of the stance torques (the optimiser's; docs/design.md §6)
+# friction cone of the stance torques: the gaits' own, gait.optimize.Bounds().mu (not imported:
+# the optimiser stays out of the kernels' import closure; tests/test_tracker.py holds them equal)
+FRICTION_MU = 0.5
 MIN_FLIGHT_FRACTION = 0.25  # fraction of the flight before a touchdown is looked for
 # strides over which a run's steady event feed-forward u_ff enters from none: the stride
 # controller's own time scale, the speed integral's horizon (``INTEGRAL_STRIDES`` of

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from biped_mj.gait.optimize import Bounds
 from biped_mj.gait.trajectory import load_trajectory
 from biped_mj.sim import eventgains
 from biped_mj.sim.rollout import ClosedLoop
@@ -48,7 +49,7 @@ def test_contact_thresholds_clear_noise_and_weight() -> None:
     assert g.f_on >= 6 * sigma and g.f_on <= 0.05 * WEIGHT
     assert 3 * sigma <= g.f_off < g.f_on
     assert g.f_min >= g.f_off
-    assert g.mu == G.FRICTION_MU == 0.5
+    assert g.mu == G.FRICTION_MU == Bounds().mu  # the cone the gaits were optimised inside
 
 
 @pytest.mark.parametrize(
