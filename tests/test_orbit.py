@@ -257,6 +257,29 @@ def test_casadi_flow_matches_numpy_dynamics(robot):
         assert np.abs(got - want).max() <= 1e-11 * np.abs(want).max()
 
 
+def test_rk_step_is_the_eighth_order_formula():
+    """``orbit._rk_step`` (DOP853's tableau, Hairer, Norsett and Wanner 1993): its quadrature
+    integrates 8 t^7 exactly over one step from t0 = 0.5 s (a wrong node vector C or weight
+    vector B breaks this), and on x' = x its one-step error falls 2^9-fold per halving of the
+    step (local order 9 of an 8th-order method; a wrong A breaks this)."""
+    import casadi as ca
+
+    from biped_mj.gait import orbit as ob
+
+    x, p, t = ca.SX.sym("x", 2), ca.SX.sym("p", 1), ca.SX.sym("t")
+    dae = {"x": x, "p": p, "t": t, "ode": ca.vertcat(p * x[0], 8 * t**7)}
+    t0 = 0.5  # s
+    err = []
+    for h in (0.4, 0.2):  # s: errors 2e-11 and 4e-14, both well above round-off (2e-16)
+        y = np.asarray(ob._rk_step(dae, h)([1.0, 0.0], [1.0], t0)).ravel()
+        # the quadrature's round-off only: a few ulps of the sums of 12 stages
+        assert abs(y[1] - ((t0 + h) ** 8 - t0**8)) <= 1e-14
+        err.append(abs(y[0] - np.exp(h)))
+    # measured 579 (the h^10 term still shows at h = 0.4 s); an order lower or higher would
+    # give 256 or 1024
+    assert 2**8 < err[0] / err[1] < 2**10
+
+
 def test_polish_finds_the_orbit_again():
     """``orbit.polish`` from the shipped orbit's knots with the initial angles moved by 1e-6
     rad, on one RK8 step per knot interval (so the test is fast; the shipped files take five):

@@ -188,26 +188,29 @@ def _casadi_parts(robot: str) -> dict[str, Any]:
 
 def _rk_step(dae: dict[str, Any], h: float):
     """One step of length ``h`` (s) of the explicit 8th-order Runge-Kutta of Dormand and
-    Prince (DOP853's 12-stage formula, Hairer, Norsett and Wanner, Solving Ordinary
-    Differential Equations I, 1993; the coefficients of ``scipy.integrate``), fixed step:
-    ``step(x, p, t0) -> x(t0 + h)``."""
+    Prince, fixed step: ``step(x, p, t0) -> x(t0 + h)``."""
     import casadi as ca
-    from scipy.integrate._ivp import dop853_coefficients as dop
+    from scipy.integrate import DOP853
 
     f = ca.Function("rhs", [dae["x"], dae["p"], dae["t"]], [dae["ode"]])
     x = ca.SX.sym("x", dae["x"].shape[0])
     p = ca.SX.sym("p", dae["p"].shape[0])
     t0 = ca.SX.sym("t0")
-    a, b, c = dop.A[:dop.N_STAGES, :dop.N_STAGES], dop.B, dop.C[:dop.N_STAGES]
+    # DOP853's 12-stage 8th-order formula (Hairer, Norsett and Wanner, "Solving Ordinary
+    # Differential Equations I", 2nd ed., Springer 1993, DOP853): the Butcher tableau as the
+    # public class attributes of ``scipy.integrate.DOP853`` carry it, A (12, 12), B (12,),
+    # C (12,); the error estimator and dense-output stages are not used
+    a, b, c = DOP853.A, DOP853.B, DOP853.C
+    n_stages = DOP853.n_stages
     ks: list[Any] = []
-    for i in range(dop.N_STAGES):
+    for i in range(n_stages):
         xi = x
         for j in range(i):
             if a[i, j] != 0.0:
                 xi = xi + h * float(a[i, j]) * ks[j]
         ks.append(f(xi, p, t0 + float(c[i]) * h))
     x1 = x
-    for i in range(dop.N_STAGES):
+    for i in range(n_stages):
         if b[i] != 0.0:
             x1 = x1 + h * float(b[i]) * ks[i]
     return ca.Function("step", [x, p, t0], [x1])
