@@ -76,6 +76,29 @@ def test_profile_run_no_fall_and_holds(robot: str, profile: str, strides: int) -
         assert abs(meas[e] - held[e]) <= HELD_TOL * held[e], (e, meas[e], held[e])
 
 
+def test_each_gait_tracker_built_once(monkeypatch) -> None:  # noqa: ANN001
+    """The first gait runs on the loop's own tracker (``ClosedLoop`` builds it); the profile
+    builds one tracker per further gait only: 2 -> 2.25 m/s over 20 strides switches once
+    (at stride 16, K = 16 for Robot I at 2.0 m/s), so it builds exactly one, on 2.25's table
+    (told apart by its stride time: 0.354 s against 2.0's 0.379 s)."""
+    from biped_mj.gait.spec import family_name
+    from biped_mj.gait.trajectory import load_trajectory
+    from biped_mj.sim import profile
+
+    built = []
+    real = profile.RunningTracker
+
+    def counting(model, table, limits, gains):  # noqa: ANN001, ANN202
+        built.append(table.stride)
+        return real(model, table, limits, gains)
+
+    monkeypatch.setattr(profile, "RunningTracker", counting)
+    s = simulate_profile("I", "2:2.25", 20).summary
+    assert [(w["from_mps"], w["to_mps"]) for w in s["switches"]] == [(2.0, 2.25)]
+    assert built == [load_trajectory(family_name(2.25), "I").stride_s]
+    assert not s["fell"] and s["strides_completed"] == 20
+
+
 @pytest.mark.parametrize("bad", ["2:9", "2;3", "1.6:2"])
 def test_cli_bad_profile_exit_2_nothing_written(bad: str, tmp_path, capsys) -> None:  # noqa: ANN001
     from biped_mj.app.cli import main

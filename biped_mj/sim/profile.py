@@ -112,22 +112,29 @@ def settle_strides(record: dict[str, Any]) -> int:
 
 
 class _Gait:
-    """One family gait's tracker, its settle strides K and its slowest eigenvalue."""
+    """One family gait's tracker, its settle strides K and its slowest eigenvalue.
 
-    def __init__(self, loop: ClosedLoop, speed: float) -> None:
+    ``first``: the gait ``loop`` was built on (``loop.traj`` is ``family_name(speed)``): its
+    trajectory and tracker are the loop's own (``loop.traj``, ``loop.ctl``, built with the same
+    model, table, limits and gains), taken rather than built a second time."""
+
+    def __init__(self, loop: ClosedLoop, speed: float, first: bool = False) -> None:
         robot = loop.robot
         self.speed = speed
-        self.traj = load_trajectory(family_name(speed), robot)
+        self.traj = loop.traj if first else load_trajectory(family_name(speed), robot)
         params = gait_params(self.traj.spec, robot)
         if params != loop.params:
             raise ValueError(f"{family_name(speed)}: its knee spring differs from the first "
                              "gait's; a profile needs one plant")
-        model = loop.model
-        table = StrideTable.from_trajectory(self.traj, model)
-        limits = loop.m.actuator_ctrlrange[:, 1] / loop.scenario.actuation.limit_scale
         rec = eventgains.gains_record(robot, self.traj, ClosedLoop)
-        gains = eventgains.gains_from_record(robot, self.traj, rec)
-        self.tracker = RunningTracker(model, table, limits, gains)
+        if first:
+            self.tracker: RunningTracker = loop.ctl
+        else:
+            model = loop.model
+            table = StrideTable.from_trajectory(self.traj, model)
+            limits = loop.m.actuator_ctrlrange[:, 1] / loop.scenario.actuation.limit_scale
+            gains = eventgains.gains_from_record(robot, self.traj, rec)
+            self.tracker = RunningTracker(model, table, limits, gains)
         self.consts = self.tracker.consts  # its own, unramped
         try:
             self.settle = settle_strides(rec)
@@ -173,16 +180,14 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
     prof = parse_profile(profile) if isinstance(profile, str) else tuple(profile)
     commanded = commanded_speeds(prof, strides)
     v0 = _nearest(float(commanded[0]))
-    loop = ClosedLoop(robot, family_name(v0))
-    gaits: dict[float, _Gait] = {}
+    loop = ClosedLoop(robot, family_name(v0))  # builds the first gait's tracker (loop.ctl)
+    gaits: dict[float, _Gait] = {v0: _Gait(loop, v0, first=True)}
 
     def gait(v: float) -> _Gait:
         if v not in gaits:
             gaits[v] = _Gait(loop, v)
         return gaits[v]
 
-    g = gait(v0)
-    loop.ctl = g.tracker
     loop.start(seed)
     # the schedule: at most one neighbour step per K strides of the gait held
     held = np.empty(strides)
