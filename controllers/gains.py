@@ -107,6 +107,8 @@ class TrackerGains:
             raise ValueError(f"f_on = {self.f_on}, f_off = {self.f_off}: need 0 <= f_off < f_on")
         if not self.mu > 0.0:
             raise ValueError(f"mu = {self.mu}: need mu > 0")
+        if not self.f_min > 0.0:  # the cone rows' bound and tolerance scale in the kernels
+            raise ValueError(f"f_min = {self.f_min}: need f_min > 0 (N)")
         if not self.ramp_strides >= 0.0:
             raise ValueError(f"ramp_strides = {self.ramp_strides!r}: need >= 0 (0: no ramp)")
         if np.shape(self.k_event) != (N_U, N_X + 1) or len(self.x_ref) != N_X or (

@@ -58,12 +58,15 @@ def test_contact_thresholds_clear_noise_and_weight() -> None:
     ("kwargs", "name"),
     [({"omega": 0.0}, "omega"), ({"omega": 30.0, "f_on": 5.0, "f_off": 6.0}, "f_on"),
      ({"omega": 30.0, "mu": 0.0}, "mu"), ({"omega": 30.0, "k_event": ((0.0,),)}, "k_event"),
-     ({"omega": 30.0, "ramp_strides": -1.0}, "ramp_strides")],
+     ({"omega": 30.0, "ramp_strides": -1.0}, "ramp_strides"),
+     ({"omega": 30.0, "f_min": 0.0}, "f_min"), ({"omega": 30.0, "f_min": -19.1}, "f_min"),
+     ({"omega": 30.0, "f_min": float("nan")}, "f_min")],
 )
 def test_bad_gains_are_a_value_error(kwargs: dict, name: str) -> None:
     """Gains the kernel cannot use are refused when made, with the bad value named."""
-    with pytest.raises(ValueError, match=name):
+    with pytest.raises(ValueError, match=name) as e:
         TrackerGains(**kwargs)
+    assert "\n" not in str(e.value)  # one line
 
 
 def test_bad_gait_timing_is_a_value_error() -> None:
