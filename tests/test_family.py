@@ -56,6 +56,44 @@ def test_timing_bounds_are_the_band_and_refuse_bad_input():
             human_timing(bad)
 
 
+class _Started(Exception):
+    """Raised in place of the first solve, carrying the settings it was given."""
+
+
+def test_family_ranges_come_from_bounds_or_settings_never_both(monkeypatch):
+    """``solve_family``'s timing ranges: ``bounds(v)`` (the default, the human band) with the
+    settings' ranges left at their defaults; the settings' own with ``bounds=None``; and a
+    caller's own ranges together with ``bounds`` (which would replace them) a one-line
+    ``ValueError`` naming the range, before any solve. The first solve is stubbed to stop the
+    run with the settings it gets (no IPOPT)."""
+    from dataclasses import replace
+
+    from biped_mj.gait import family
+    from biped_mj.gait.collocation import Settings
+
+    def started(robot, start, settings):  # noqa: ANN001, ANN202
+        raise _Started(settings)
+
+    monkeypatch.setattr(family, "optimize_collocation", started)
+
+    def first_settings(**kw) -> Settings:  # noqa: ANN003
+        with pytest.raises(_Started) as e:
+            family.solve_family("I", [2.0, 2.25], **kw)
+        return e.value.args[0]
+
+    st = first_settings()
+    assert (st.stance_range, st.flight_range) == family.timing_bounds(2.0)
+    own = replace(Settings(), stance_range=(0.2, 0.3), flight_range=(0.1, 0.2))
+    st = first_settings(settings=own, bounds=None)
+    assert (st.stance_range, st.flight_range) == ((0.2, 0.3), (0.1, 0.2))
+    for name, value in (("stance_range", (0.2, 0.3)), ("flight_range", (0.1, 0.2))):
+        for kw in ({}, {"bounds": family.timing_bounds}):
+            with pytest.raises(ValueError, match=f"settings.{name} = ") as e:
+                family.solve_family("I", [2.0], settings=replace(Settings(), **{name: value}),
+                                    **kw)
+            assert "\n" not in str(e.value) and "bounds=None" in str(e.value)
+
+
 def _builtin_timing(robot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from biped_mj.gait.spec import FAMILY_SPEEDS, family_name, gait_path
 

@@ -179,7 +179,11 @@ def solve_family(
     ascending speed, and the converged strides by speed. ``progress`` is called with each
     record as it is solved. ``bounds``: speed (m/s) -> ((stance lo, hi), (flight lo, hi)) s,
     each speed's timing bounds (default ``timing_bounds``, the human band); None: the
-    settings' own ``stance_range`` and ``flight_range`` at every speed. The start gait's
+    settings' own ``stance_range`` and ``flight_range`` at every speed. The two do not mix:
+    with ``bounds`` given every speed's ranges are ``bounds(v)``, so ``settings`` must leave
+    ``stance_range`` and ``flight_range`` at ``Settings``' defaults (other ranges, which
+    ``bounds`` would replace, are a one-line ``ValueError``: pass ``bounds=None`` to use
+    them). The start gait's
     fixed-timing solve runs at the settings' timing (the paper's 0.267 / 0.2 s by default,
     whose flight lies above the human band at 2 m/s: IPOPT starts the free timing inside its
     bounds). Clipping that timing into the band first (0.267 / 0.165 s) made the fixed-timing
@@ -187,6 +191,14 @@ def solve_family(
     limit."""
     check_robot(robot)
     base = replace(settings or Settings(), free_timing=True, free_speed=False)
+    if bounds is not None:
+        default = Settings()
+        for name in ("stance_range", "flight_range"):
+            given, own = tuple(getattr(base, name)), tuple(getattr(default, name))
+            if given != own:
+                raise ValueError(f"settings.{name} = {given!r} would be replaced by the "
+                                 f"per-speed bounds; allowed: the default {own!r} with "
+                                 "bounds, or bounds=None to use the settings' ranges")
 
     def at(v: float) -> Settings:
         if bounds is None:
