@@ -39,11 +39,22 @@ independent, so they go to a backend:
 Every run is deterministic given its scenario, and results are collected by run index, so
 ``robustness.json``'s runs are the same whatever the backend and the number of workers (only
 the ``wall_time_s`` fields differ).
+
+Gain scales: ``run_sweep(..., gain_scale={"omega": 1.3})`` runs every point with the tracker's
+gains (``controllers.gains.TrackerGains``, the gait's own from ``biped_mj.sim.eventgains``)
+multiplied field by field (``GAIN_SCALE_NAMES``; ``u_bounds`` scales both event input bounds
+``u_min`` and ``u_max``, ``k_event`` the whole event gain matrix). Each field is scaled alone:
+``f_min`` is its own field (``derive_gains`` sets it equal to ``f_on``), so scaling ``f_on``
+leaves it. Workers receive the scale (a dict) and build the scaled tracker themselves, so every
+backend runs the same gains; the result records the scale (``gain_scale``) and the gains the
+runs used (``gains``), enough to run it again. A scale of 1.0 runs exactly the unscaled gains
+(x * 1.0 == x), so its runs equal the unscaled ones bit for bit.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import itertools
 import json
 import math
@@ -52,18 +63,22 @@ import os
 import re
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from tqdm import tqdm
 
 from biped_mj.gait.spec import TRACKED_GAIT
+from biped_mj.gait.trajectory import GaitTrajectory
 from biped_mj.io import read_json
 from biped_mj.params import check_robot
 from biped_mj.sim.rules import SimulationError
 from biped_mj.sim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from controllers.gains import TrackerGains
 
 BACKENDS = ("serial", "process", "dask")
 DEFAULT_STRIDES = 30  # strides per run: a push at stride 10 has 20 strides to recover
@@ -73,6 +88,13 @@ REPLICATE_AXIS = "seed"  # the axis of repetitions: not a case, not a curve
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "scenarios"  # built-in sweep files
 BASELINE = "baseline"  # the tracker's baseline suite (BUILTIN_DIR / "baseline.json")
 RESULT_FORMAT = "biped_mj-robustness"
+# the TrackerGains fields a gain scale may multiply (the procedure's gains; not the operating
+# point x_ref, u_ff, v_target), and U_BOUNDS: u_min and u_max together
+U_BOUNDS = "u_bounds"
+GAIN_SCALE_NAMES = ("omega", "zeta", "blend_time", "f_on", "f_off", "min_flight", "mu", "f_min",
+                    "k_event", "u_min", "u_max", U_BOUNDS, "ramp_strides")
+_TUPLE_GAINS = ("u_min", "u_max")  # tuple fields that TrackerGains.scaled does not scale
+GAIN_SCALE_MAX = 10.0  # the largest factor allowed: beyond 10x is a typo more likely than a test
 _NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
@@ -264,17 +286,130 @@ def check_bodies(robot: str, scenarios: Iterable[Scenario]) -> None:
                              f"not have; allowed: {', '.join(sorted(bodies))}")
 
 
+# ------------------------------------------------------------------------------ gain scales
+def check_gain_scale(scale: Mapping[str, Any] | None) -> dict[str, float]:
+    """A gain scale (TrackerGains field -> factor; None: none) checked: each name one of
+    ``GAIN_SCALE_NAMES``, each factor a number in (0, ``GAIN_SCALE_MAX``], ``u_bounds`` not
+    together with ``u_min`` or ``u_max``. A copy in ``GAIN_SCALE_NAMES`` order; one-line
+    ``ValueError`` otherwise."""
+    if scale is None:
+        return {}
+    if not isinstance(scale, Mapping):
+        raise ValueError(f"gain scale {scale!r}; allowed: a mapping of gain name to factor")
+    for name, f in scale.items():
+        if name not in GAIN_SCALE_NAMES:
+            raise ValueError(f"gain scale: unknown gain {name!r}; allowed: "
+                             + ", ".join(GAIN_SCALE_NAMES))
+        if (isinstance(f, bool) or not isinstance(f, int | float) or not math.isfinite(f)
+                or not 0.0 < f <= GAIN_SCALE_MAX):
+            raise ValueError(f"gain scale: {name} = {f!r}; allowed: a factor in "
+                             f"(0, {GAIN_SCALE_MAX:g}]")
+    if U_BOUNDS in scale and set(_TUPLE_GAINS) & set(scale):
+        raise ValueError(f"gain scale: {U_BOUNDS} scales u_min and u_max; allowed: it or them, "
+                         "not both")
+    return {n: float(scale[n]) for n in GAIN_SCALE_NAMES if n in scale}
+
+
+def parse_gain_scale(text: str) -> dict[str, float]:
+    """``NAME=F[,NAME=F...]`` (``omega=1.3,zeta=0.7``) as a checked gain scale
+    (``check_gain_scale``); a name given twice is refused."""
+    scale: dict[str, Any] = {}
+    for part in text.split(","):
+        name, eq, value = part.strip().partition("=")
+        name = name.strip()
+        try:
+            f = float(value)
+        except ValueError:
+            f = None
+        if not eq or not name or f is None:
+            raise ValueError(f"gain scale {part.strip()!r}; allowed: NAME=FACTOR[,NAME=FACTOR"
+                             f"...], NAME one of {', '.join(GAIN_SCALE_NAMES)}")
+        if name in scale:
+            raise ValueError(f"gain scale: {name!r} given twice; allowed: each gain once")
+        scale[name] = f
+    return check_gain_scale(scale)
+
+
+def gain_scale_text(scale: Mapping[str, float]) -> str:
+    """A gain scale as ``parse_gain_scale`` reads it ('' for none)."""
+    return ",".join(f"{n}={f:g}" for n, f in scale.items())
+
+
+def scaled_gains(gains: TrackerGains, scale: Mapping[str, Any] | None) -> TrackerGains:
+    """``gains`` with the fields of ``scale`` multiplied (``check_gain_scale``): the scalars
+    and ``k_event`` by ``TrackerGains.scaled``, ``u_min``/``u_max`` (``u_bounds``: both)
+    element by element. TrackerGains' own check of the result (f_off < f_on, ...) as a one-line
+    ``ValueError`` naming the scale."""
+    scale = check_gain_scale(scale)
+    if not scale:
+        return gains
+    factors = dict(scale)
+    if U_BOUNDS in factors:
+        f = factors.pop(U_BOUNDS)
+        factors.update({n: f for n in _TUPLE_GAINS})
+    tuples = {n: tuple(f * x for x in getattr(gains, n))
+              for n in _TUPLE_GAINS if (f := factors.pop(n, None)) is not None}
+    try:
+        return replace(gains.scaled(**factors), **tuples)
+    except ValueError as e:
+        raise ValueError(f"gain scale {gain_scale_text(scale)}: {e}") from None
+
+
+def tracker_gains(robot: str, gait: str | GaitTrajectory,
+                  scale: Mapping[str, Any] | None = None) -> TrackerGains:
+    """The gains the closed loop runs ``gait`` on ``robot`` with (the gait's event gains,
+    ``biped_mj.sim.eventgains.event_gains``, cached on disk), scaled by ``scale``."""
+    from biped_mj.gait.trajectory import load_trajectory
+    from biped_mj.sim.eventgains import event_gains
+    from biped_mj.sim.rollout import ClosedLoop
+
+    traj = gait if isinstance(gait, GaitTrajectory) else load_trajectory(gait, robot)
+    return scaled_gains(event_gains(robot, traj, ClosedLoop), scale)
+
+
+def gains_json(gains: TrackerGains) -> dict[str, Any]:
+    """``gains`` as JSON (tuples as lists): ``TrackerGains(**gains_json(g))`` rebuilds it
+    once the lists are tuples again."""
+    return json.loads(json.dumps(asdict(gains)))
+
+
+def gain_factory(robot: str, gait: str, scale: Mapping[str, Any] | None
+                 ) -> Callable[..., Any] | None:
+    """A ``controller_factory`` of ``simulate``: the tracker with ``tracker_gains(robot,
+    gait, scale)`` (None for no scale: ``simulate``'s own tracker)."""
+    scale = check_gain_scale(scale)
+    if not scale:
+        return None
+    gains = _scaled_gains_cached(robot, gait, tuple(scale.items()))
+    from controllers.tracker import RunningTracker
+
+    def factory(model: Any, table: Any, limits: Any) -> RunningTracker:
+        return RunningTracker(model, table, limits, gains)
+
+    return factory
+
+
+@functools.lru_cache(maxsize=8)
+def _scaled_gains_cached(robot: str, gait: str, items: tuple[tuple[str, float], ...]
+                         ) -> TrackerGains:
+    return tracker_gains(robot, gait, dict(items))  # once per worker, not once per run
+
+
 # ------------------------------------------------------------------------------------- runs
-def run_one(robot: str, gait: str, strides: int, scenario_json: dict[str, Any]) -> dict[str, Any]:
-    """One run of a sweep (a top-level function, so any backend can ship it): its record."""
+def run_one(robot: str, gait: str, strides: int, scenario_json: dict[str, Any],
+            gain_scale: Mapping[str, float] | None = None) -> dict[str, Any]:
+    """One run of a sweep (a top-level function, so any backend can ship it): its record.
+    ``gain_scale``: the tracker's gains scaled (``gain_factory``; None or empty: unscaled)."""
     from biped_mj.sim.rollout import simulate
     from biped_mj.sim.summary import stride_speeds
 
     scenario = Scenario.from_json(scenario_json)
     record: dict[str, Any] = {"scenario": scenario.to_json()}
+    factory = gain_factory(robot, gait, gain_scale)
     t0 = time.perf_counter()
     try:
-        ro = simulate(robot, gait, strides, scenario=scenario, progress=False)
+        ro = simulate(robot, gait, strides, scenario=scenario, progress=False,
+                      controller_factory=factory)
     except SimulationError as e:
         record.update(survived=False, strides_completed=None, speed_last5_mps=None,
                       fall_reason=f"unstable: {str(e).split(';')[0]}",
@@ -295,7 +430,7 @@ def run_one(robot: str, gait: str, strides: int, scenario_json: dict[str, Any]) 
     return record
 
 
-def _run_batch(args: Sequence[tuple[str, str, int, dict[str, Any]]]) -> list[dict[str, Any]]:
+def _run_batch(args: Sequence[tuple[Any, ...]]) -> list[dict[str, Any]]:
     return [run_one(*a) for a in args]
 
 
@@ -334,19 +469,24 @@ def _ensure_kernels(robot: str, gait: str, progress: bool) -> None:
 def run_sweep(
     robot: str, gait: str, sweep: Sweep | Sequence[Sweep], workers: int | None = 1,
     backend: str = "process", scheduler: str | None = None, progress: bool = True,
+    gain_scale: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Run every point of ``sweep`` (one, or a suite: all their runs in one pool) on
     ``backend``; the ``robustness.json`` object. ``workers`` None: ``default_workers``.
+    ``gain_scale``: the tracker's gains scaled (module docstring; None: unscaled).
 
     The result: ``robot``, ``gait``, ``sweeps`` (each sweep's JSON), ``runs`` (in order, each
     with its ``sweep`` name, ``point`` (axis values), ``scenario``, ``survived``,
     ``strides_completed``, ``speed_last5_mps`` (mean speed of the last ``SPEED_STRIDES``
     complete strides; None with fewer), ``fall_reason`` ('' for a survivor) and
-    ``wall_time_s``), ``survived``, ``n_runs``, ``wall_time_s``, ``backend``, ``workers``.
-    Every input (robot, gait, backend, workers, bodies named) is checked before any run."""
+    ``wall_time_s``), ``survived``, ``n_runs``, ``wall_time_s``, ``backend``, ``workers``,
+    ``gain_scale`` (the factors, {} for none) and ``gains`` (``gains_json`` of the gains the
+    runs used). Every input (robot, gait, backend, workers, bodies named, gain scale and the
+    scaled gains) is checked before any run."""
     from biped_mj.gait.trajectory import load_trajectory
 
     check_robot(robot)
+    scale = check_gain_scale(gain_scale)
     sweeps = [sweep] if isinstance(sweep, Sweep) else list(sweep)
     if not sweeps:
         raise ValueError("run_sweep: no sweep given")
@@ -366,9 +506,12 @@ def run_sweep(
         raise ValueError(f"workers = {workers!r}; allowed: an integer >= 1")
     if backend == "serial" and workers != 1:
         raise ValueError(f"workers = {workers}; allowed with backend 'serial': 1")
-    load_trajectory(gait, robot)  # a bad gait fails here, not in every worker
+    traj = load_trajectory(gait, robot)  # a bad gait fails here, not in every worker
     check_bodies(robot, scenarios)
-    jobs = [(robot, gait, sw.strides, s.to_json())
+    # the gains the runs use (computed and cached here once, not raced for by the workers; a
+    # scale that breaks TrackerGains' own checks fails here)
+    gains = tracker_gains(robot, traj, scale)
+    jobs = [(robot, gait, sw.strides, s.to_json(), scale)
             for sw, s in zip(owners, scenarios, strict=True)]
     t0 = time.perf_counter()
     if backend == "process" and workers > 1 or backend == "dask" and scheduler is None:
@@ -392,6 +535,7 @@ def run_sweep(
         "robot": robot, "gait": gait, "sweeps": [sw.to_json() for sw in sweeps], "runs": runs,
         "survived": int(sum(r["survived"] for r in runs)), "n_runs": len(runs),
         "wall_time_s": wall, "backend": backend, "workers": workers,
+        "gain_scale": scale, "gains": gains_json(gains),
     }
 
 

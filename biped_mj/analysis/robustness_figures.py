@@ -11,6 +11,10 @@ For each sweep of a result (``run_sweep``'s object):
   of numbers of a linked axis: plotted against the first) is drawn against its value, any other
   against its values in sweep order.
 
+For a gain sweep (``biped_mj.analysis.gain_sweep``'s object): a heat map of the whole sweep's
+survived fraction over the scaled gain (rows) and its factor (columns, the unscaled reference
+as a column of its own), survivors / runs in each cell: ``gain_sweep_map``.
+
 Every file is written atomically (``biped_mj.io.atomic_write``); matplotlib's Agg backend.
 """
 
@@ -171,3 +175,27 @@ def write_figures(result: dict[str, Any], out: Path) -> list[Path]:
         else:
             paths.append(survival_curve(result, sweep, axes[0], out / name))
     return paths
+
+
+def gain_sweep_map(result: dict[str, Any], path: Path) -> Path:
+    """Heat map of a gain sweep: rows the gains, columns the factors and the unscaled run,
+    colour the survived fraction of the whole sweep, survivors / runs in each cell."""
+    gains, factors, ref = result["gains"], result["factors"], result["reference"]
+    cell = {(e["gain"], e["factor"]): (e["survived"], e["n_runs"]) for e in result["entries"]}
+    counts = [[cell[g, f] for f in factors] + [(ref["survived"], ref["n_runs"])] for g in gains]
+    frac = np.array([[ok / n if n else np.nan for ok, n in row] for row in counts])
+    fig, ax = plt.subplots(figsize=(1.3 * (len(factors) + 1) + 3.0, 0.45 * len(gains) + 2.2))
+    im = ax.imshow(frac, cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+    for i, row in enumerate(counts):
+        for j, (ok, n) in enumerate(row):
+            ax.text(j, i, f"{ok}/{n}", ha="center", va="center", fontsize=9)
+    ax.set_xticks(range(len(factors) + 1), [f"x {f:g}" for f in factors] + ["unscaled"],
+                  fontsize=8)
+    ax.set_yticks(range(len(gains)), gains, fontsize=8)
+    ax.set_xlabel("gain factor")
+    ax.set_ylabel("scaled gain (one at a time)")
+    fig.colorbar(im, ax=ax, label="survived fraction")
+    names = ", ".join(s["name"] for s in result["sweeps"])
+    title = f"Robot {result['robot']}: sweep {names} with one gain scaled"
+    ax.set_title(title if len(title) <= 90 else title[:87] + "...", fontsize=9)
+    return _save(fig, path)

@@ -25,6 +25,8 @@ GAIT_NAMES = ("paper, consistent, collocated, springs (co-designed with a knee s
 STRIDES_MAX = 10_000  # = app.commands.STRIDES_MAX (not imported: --help stays fast)
 SEED_MAX = 2**32 - 1  # = app.commands.SEED_MAX
 TRACKED_GAIT = "collocated"  # = gait.spec.TRACKED_GAIT (not imported: --help stays fast)
+GAIN_SCALE_NAMES = ("omega", "zeta", "blend_time", "f_on", "f_off", "min_flight", "mu", "f_min",
+                    "k_event", "u_min", "u_max", "u_bounds", "ramp_strides")  # = robustness's
 
 
 def _int_in(lo: int, hi: int) -> Callable[[str], int]:
@@ -161,7 +163,9 @@ def _cmd_robustness(args: argparse.Namespace) -> None:
     from biped_mj.app.commands import robustness_cmd
 
     robustness_cmd(robot=args.robot, gait=args.gait, sweep=args.sweep, out=args.out,
-                   workers=args.workers, backend=args.backend, scheduler=args.scheduler)
+                   workers=args.workers, backend=args.backend, scheduler=args.scheduler,
+                   gain_scale=args.gain_scale, gain_sweep=args.gain_sweep,
+                   gain_names=args.gain_names)
 
 
 def _cmd_all(args: argparse.Namespace) -> None:
@@ -304,6 +308,17 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--scheduler", default=None,
                     help="address of a running Dask scheduler, e.g. tcp://host:8786 (with "
                     "--backend dask; its workers need biped_mj installed)")
+    sp.add_argument("--gain-scale", default=None, metavar="NAME=F[,NAME=F...]",
+                    help="run with the tracker's gains scaled, e.g. omega=1.3,zeta=0.7 (NAME: "
+                    f"{', '.join(GAIN_SCALE_NAMES)}; u_bounds: u_min and u_max together; F in "
+                    "(0, 10]); robustness.json records the scale and the gains used")
+    sp.add_argument("--gain-sweep", default=None, metavar="F1,F2,...",
+                    help="a gain sweep instead: the whole sweep once unscaled, then once per "
+                    "gain and factor with that gain scaled, e.g. 0.7,1.3 (the +-30 %% "
+                    "requirement); also writes gain_sweep.json, gain_sweep.md, gain_sweep.png")
+    sp.add_argument("--gain-names", default=None, metavar="NAME,...",
+                    help="the gains of --gain-sweep (default: omega, zeta, blend_time, f_on, "
+                    "f_off, min_flight, mu, f_min, k_event, u_bounds)")
 
     sp = add("view", _cmd_view, "the closed loop in MuJoCo's interactive viewer, in real time "
              "(needs a display)")

@@ -565,17 +565,40 @@ def view_cmd(robot: str, gait: str = TRACKED_GAIT, seed: int = 0) -> None:
 def robustness_cmd(
     robot: str, gait: str, sweep: str | os.PathLike[str], out: str | os.PathLike[str],
     workers: int | None = None, backend: str = "process", scheduler: str | None = None,
-    progress: bool = True,
+    progress: bool = True, gain_scale: str | dict[str, float] | None = None,
+    gain_sweep: str | list[float] | None = None, gain_names: str | list[str] | None = None,
 ) -> dict:
     """``biped-mj robustness``: every run of the sweep file ``sweep`` (one sweep or a suite;
     a built-in one by name, e.g. ``baseline``) on ``backend``; writes ``robustness.json``
     (``analysis.robustness.run_sweep``'s object), ``cases.md`` (survivors per case) and the
     figures (``analysis.robustness_figures``) into ``out``, replacing an earlier
     ``robustness`` output there. ``workers`` None: ``os.cpu_count()``, at most the number of
-    runs. The sweep, gait, backend, workers and scheduler are checked before any run."""
+    runs. The sweep, gait, backend, workers and scheduler are checked before any run.
+
+    ``gain_scale`` (``"omega=1.3,zeta=0.7"`` or a dict): the tracker's gains scaled
+    (``analysis.robustness.parse_gain_scale``). ``gain_sweep`` (``"0.7,1.3"`` or a list of
+    factors): a gain sweep instead (``analysis.gain_sweep.run_gain_sweep``) over
+    ``gain_names`` (``"omega,zeta"`` or a list; None: ``gain_sweep.GAINS``), which also writes
+    ``gain_sweep.json``, ``gain_sweep.md`` and ``gain_sweep.png``; ``robustness.json``,
+    ``cases.md`` and the figures are then the unscaled reference's."""
+    from biped_mj.analysis import gain_sweep as gs
     from biped_mj.analysis import robustness as rb
 
     check_robot(robot)
+    scale = (rb.parse_gain_scale(gain_scale) if isinstance(gain_scale, str)
+             else rb.check_gain_scale(gain_scale))
+    factors = names = None
+    if gain_sweep is not None:
+        if scale:
+            raise ValueError("--gain-scale and --gain-sweep together are not allowed; allowed: "
+                             "one of them (a gain sweep scales one gain at a time)")
+        factors = (gs.parse_factors(gain_sweep) if isinstance(gain_sweep, str)
+                   else gs.check_factors(gain_sweep))
+        names = gs.check_gains(gs.GAINS if gain_names is None else (
+            [n.strip() for n in gain_names.split(",")] if isinstance(gain_names, str)
+            else gain_names))
+    elif gain_names is not None:
+        raise ValueError(f"--gain-names {gain_names!r} needs --gain-sweep")
     sweeps = rb.load_sweeps(sweep)
     n_runs = sum(s.n_runs for s in sweeps)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
@@ -602,15 +625,33 @@ def robustness_cmd(
     check_output_dir(out, "robustness")
     from biped_mj.analysis.robustness_figures import write_figures
 
-    result = rb.run_sweep(robot, gait, sweeps, workers=workers, backend=backend,
-                          scheduler=scheduler, progress=progress)
+    if factors is not None:
+        sweep_result = gs.run_gain_sweep(robot, gait, sweeps, factors, names, workers=workers,
+                                         backend=backend, scheduler=scheduler,
+                                         progress=progress)
+        result = sweep_result["reference_result"]
+    else:
+        result = rb.run_sweep(robot, gait, sweeps, workers=workers, backend=backend,
+                              scheduler=scheduler, progress=progress, gain_scale=scale)
     with atomic_dir(out, "robustness") as tmp:
         write_json(tmp / "robustness.json", result)
         (tmp / "cases.md").write_text(rb.cases_markdown({robot: rb.cases(result)}))
         figures = write_figures(result, tmp)
+        if factors is not None:
+            gs.write_gain_sweep(sweep_result, tmp)
+    scaled = f", gains scaled {rb.gain_scale_text(scale)}" if scale else ""
+    if factors is not None:
+        low = min(sweep_result["entries"], key=lambda e: e["survived"])
+        print(f"robot {robot}: gain sweep of {len(names)} gain{'s' if len(names) != 1 else ''}"
+              f" x {len(factors)} factor{'s' if len(factors) != 1 else ''}: unscaled "
+              f"{result['survived']} of {result['n_runs']} runs survived, scaled fewest "
+              f"{low['survived']} ({low['gain']} x {low['factor']:g}) "
+              f"({sweep_result['wall_time_s']:.1f} s); gain_sweep.json, gain_sweep.md, "
+              f"gain_sweep.png, robustness.json (unscaled) -> {os.fspath(out)}")
+        return sweep_result
     print(f"robot {robot}: {result['survived']} of {result['n_runs']} runs survived "
           f"({len(sweeps)} sweep{'s' if len(sweeps) != 1 else ''}, {backend}, {workers} "
-          f"worker{'s' if workers != 1 else ''}, {result['wall_time_s']:.1f} s); "
+          f"worker{'s' if workers != 1 else ''}, {result['wall_time_s']:.1f} s{scaled}); "
           f"robustness.json, cases.md, {len(figures)} figure{'s' if len(figures) != 1 else ''} "
           f"-> {os.fspath(out)}")
     return result
