@@ -9,6 +9,7 @@ why: ``controllers.tracker``.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -69,7 +70,9 @@ class TrackerConsts(NamedTuple):
     basis_n: Array  # (2, 9): null vector of each H
     out_joint: Array  # (2, 8, 8): output change -> joint change (``output_to_joint_matrix``)
     y_ref: Array  # (2, 3, n, 8): per output set, the reference and its two tau-derivatives
-    y_late: Array  # (2, 8): per output set, the landing rates (``LATE_SECANT_S`` secant)
+    y_late: Array  # (2, 8): per output set, the landing rates with the swing leg's length
+    #                held (flight; ``RunningTracker._late_rates``, ``LATE_SECANT_S`` secant)
+    y_land: Array  # (2, 8): per output set, the table's landing rates (the same secant)
     reach_dir: Array  # (8,): flight output change lowering the swing toe by 1 m (landing pose)
     place_dir: Array  # (8,): flight output change moving the swing toe forward by one leg
     #                   length (landing pose, toe height held): the placement per rad
@@ -293,6 +296,7 @@ def _reference(
     i = min(int(x), y.shape[0] - 2)
     f = x - i
     late = tau - c.stride
+    omega = math.sqrt(c.kp)
     flight = st.si[_PHASE] == FLIGHT
     tf_flight = c.stride - c.stance
     s0, s1, s2 = _smooth((tau - c.stance) / tf_flight)
@@ -313,11 +317,16 @@ def _reference(
         r = y[i, j] + f * (y[i + 1, j] - y[i, j])
         r1 = (y1[i, j] + f * (y1[i + 1, j] - y1[i, j])) * rate
         r2 = (y2[i, j] + f * (y2[i + 1, j] - y2[i, j])) * rate**2
-        if late > 0.0:  # touchdown is late: on at the landing rates (secant of the last
-            # LATE_SECANT_S of the table: its last sample is the end of a spline segment)
-            r1 = c.y_late[key, j]
-            r = r + r1 * late
-            r2 = 0.0
+        if late > 0.0:  # touchdown is late: on from the table's landing rates (secant of
+            # its last LATE_SECANT_S: its last sample is the end of a spline segment) to the
+            # held ones at the outputs' own rate omega = sqrt(kp): no step of the rates at
+            # the nominal touchdown (the designed leg retraction stopped at once was a step
+            # the PD answered with the toe driven down: it landed at 0.66, not 0.42 m/s)
+            held, dv = c.y_late[key, j], c.y_land[key, j] - c.y_late[key, j]
+            decay = math.exp(-omega * late)
+            r = r + held * late + dv * (1.0 - decay) / omega
+            r1 = held + dv * decay
+            r2 = -dv * omega * decay
         if flight:
             cj = st.correction[j]
             r = r + cj * s0

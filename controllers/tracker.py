@@ -151,6 +151,8 @@ class RunningTracker:
             ])),
             y_late=np.ascontiguousarray(np.stack([self._late_rates(h, n_sec, k == FLIGHT)
                                                   for k, h in zip(keys, hs, strict=True)])),
+            y_land=np.ascontiguousarray(np.stack([self._late_rates(h, n_sec, False)
+                                                  for h in hs])),
             reach_dir=self._toe_direction(0.0, -1.0),
             place_dir=self._toe_direction(self._leg_length(table.q[-2]), 0.0),
             push_dir=self._push_direction(),

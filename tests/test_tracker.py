@@ -196,6 +196,61 @@ def test_late_landing_holds_the_leg_length(robot: str) -> None:
 
 
 @pytest.mark.parametrize("robot", ["I", "II"])
+def test_late_reference_is_c1_and_reaches_the_held_rates(robot: str) -> None:
+    """Past the nominal touchdown the flight reference's rates go from the table's landing
+    rates (``y_land``, the 2 ms secant) to the held ones (``y_late``, leg length held) as
+    exp(-omega late), omega = sqrt(kp) the outputs' own bandwidth: no step of the rates at
+    the nominal touchdown (a step is what the PD answered with the toe driven down), the held
+    rates after a few 1 / omega, and the position the integral of the rate. Evaluated with
+    the kernel's own reference function. (The secant is not quite the table's end rate: it
+    lags it by about 1 ms of the landing's acceleration, up to 0.4 rad/s on Robot I.)
+    Tolerances: continuity 1e-9 rad/s at 1 ns past the touchdown (the decay's slope, omega
+    |dv| <= 400 rad/s^2, times 1 ns); the held rates within exp(-10) of the step at 10 /
+    omega; the position against the trapezoid integral of the rate on 2000 steps over 5 /
+    omega, 1e-7 rad (its error, (h^2 / 12) omega^2 |dv| 5 / omega, is ~1e-8 rad)."""
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.model import Biped
+    from controllers import kernels as K
+
+    model = Biped(robot)
+    table = StrideTable.from_trajectory(load_trajectory("collocated", robot), model)
+    ctl = _tracker_without_limits(model, table)
+    c, st = ctl.consts, ctl.state
+    st.si[K._PHASE] = st.si[K._KEY] = K.FLIGHT
+    st.si[K._APEX_DONE] = st.si[K._BLEND_ON] = 0
+    st.sf[K._TAU_RATE] = 1.0
+    omega = math.sqrt(c.kp)
+    dv = c.y_land[K.FLIGHT] - c.y_late[K.FLIGHT]
+    assert np.abs(dv).max() > 0.5  # the hold takes a real rate out (the leg's retraction)
+
+    def ref_at(late: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        st.sf[K._TAU] = c.stride + late
+        out = np.zeros((3, 8))
+        K._reference(c, st, 0.0, out[0], out[1], out[2])
+        return out[0].copy(), out[1].copy(), out[2].copy()
+
+    _, r1_0, _ = ref_at(1e-9)
+    np.testing.assert_allclose(r1_0, c.y_land[K.FLIGHT], atol=1e-9 * (1 + omega * 10))
+    _, r1_far, _ = ref_at(10.0 / omega)
+    np.testing.assert_allclose(r1_far, c.y_late[K.FLIGHT], atol=np.exp(-10) * np.abs(dv).max()
+                               * 1.001)
+    lates = np.linspace(1e-12, 5.0 / omega, 2001)
+    rates = np.array([ref_at(x)[1] for x in lates])
+    r_end, _, _ = ref_at(1e-12)
+    integral = r_end + np.concatenate([np.zeros((1, 8)), np.cumsum(
+        0.5 * (rates[1:] + rates[:-1]) * np.diff(lates)[:, None], axis=0)])
+    r_last, _, _ = ref_at(lates[-1])
+    np.testing.assert_allclose(r_last, integral[-1], atol=1e-7)
+
+
+def _tracker_without_limits(model, table):  # noqa: ANN001, ANN202
+    """The tracker of ``table`` with torque limits out of reach."""
+    from controllers.tracker import RunningTracker
+
+    return RunningTracker(model, table, np.full(8, 1e9))
+
+
+@pytest.mark.parametrize("robot", ["I", "II"])
 def test_reference_normal_force_carries_the_weight(robot: str) -> None:
     """The reference's stance normal force (``RunningTracker._normal_force_ref``: m (g + the
     COM's vertical acceleration)) and the designed impact's impulse (m times the COM's
