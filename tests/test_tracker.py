@@ -94,6 +94,41 @@ def test_event_gains_stabilise_the_apex_map(record_i: dict) -> None:
     assert np.asarray(last["B"])[0, 0] < 0.0
 
 
+@pytest.mark.parametrize("robot", ["I", "II"])
+@pytest.mark.parametrize("gait", ["collocated", "collocated@1.50", "collocated@4.50"])
+def test_placement_bound_is_the_friction_cone(robot: str, gait: str) -> None:
+    """The forward placement bound puts the landing leg at the friction cone's angle: moving
+    the landing pose's flight outputs by ``u_max * place_dir`` (the kernel's placement) turns
+    the hip-to-toe line from its reference angle to atan(mu). Tolerance: 10 % of that turn
+    (the placement direction is the outputs' first-order map at the landing pose, and the
+    turn is 0.08-0.27 rad: its second-order error lifts the toe by up to 5 cm and overshoots
+    the angle by up to 8 %). And the bound is positive and at least the Bryson scale's
+    placement (``input_scales``): the cone leaves room to brake on every family gait."""
+    from biped_mj.gait.table import StrideTable
+    from biped_mj.robot.model import Biped
+    from controllers.kernels import FLIGHT
+
+    model = Biped(robot)
+    table = StrideTable.from_trajectory(load_trajectory(gait, robot), model)
+    ctl = _tracker_without_limits(model, table)
+    u_max = eventgains.placement_bound(table, model, G.FRICTION_MU)
+    q0 = table.q[-2]
+    h = ctl.outputs[FLIGHT]
+    m9 = np.vstack([model.joint_matrix[:1], h])
+
+    def leg_angle(u: float) -> float:
+        q = q0.copy()
+        q[2:] = np.linalg.solve(m9, np.concatenate([[q0[2]], h @ q0[2:]
+                                                    + u * ctl.consts.place_dir]))
+        return _swing_leg(model, q)[1]
+
+    turn = math.atan(G.FRICTION_MU) - leg_angle(0.0)
+    assert turn > 0.05
+    assert leg_angle(u_max) == pytest.approx(math.atan(G.FRICTION_MU), abs=0.1 * turn)
+    speed = load_trajectory(gait, robot).spec.speed_mps
+    assert u_max > eventgains.input_scales(table, model, speed)[0]
+
+
 def test_event_gains_cached_by_gait(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The procedure runs once per gait: the second load reads the cache file keyed on the
     gait's SHA-256 and returns the same gains."""

@@ -19,6 +19,9 @@ balance", MIT Press 1986):
   map is [[A, 0], [C A, 1]], [[B], [C B]] (C picks the speed), and K solves the discrete LQR
   (``scipy.linalg.solve_discrete_are``) with Bryson's weights: Q = diag(1 / x_max^2), R =
   diag(1 / u_max^2) from the stated acceptable excursions (``SPEED_TOL`` etc.).
+- The inputs are clipped: a forward placement at the friction cone (``placement_bound``: the
+  landing leg turned to atan(mu) from the vertical), a backward one and the push-off at
+  ``U_BOUND_BACK`` and ``U_BOUND_FACTOR`` acceptable excursions.
 - Operating point: first linearised at the first apex of a run from the reference's
   mid-stance; then the closed loop with that K is run to a steady cycle, whose apex state and
   inputs become ``x_ref`` (height) and ``u_ff``, and the map is linearised again there.
@@ -33,6 +36,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -46,7 +50,7 @@ from numpy.typing import NDArray
 from biped_mj import io
 from biped_mj.gait.spec import gait_sha256
 from biped_mj.gait.trajectory import GaitTrajectory
-from controllers.gains import TrackerGains, derive_gains
+from controllers.gains import FRICTION_MU, TrackerGains, derive_gains
 from controllers.kernels import N_U, N_X
 from controllers.tracker import RunningTracker
 
@@ -62,8 +66,13 @@ INTEGRAL_STRIDES = 4.0  # the speed integral's excursion: SPEED_TOL over this ma
 # leg's own length excursion
 NEUTRAL_SPEED_CHANGE = 0.1  # fraction of the gait's speed
 PUSH_FRACTION = 0.2  # of the stance leg's (toe to hip) length excursion over the stance
+# the inputs' bounds: a forward placement up to the friction cone (``placement_bound``, a
+# physical limit); a backward placement and the push-off at these many acceptable excursions
+# (a forward bound of 2 excursions, 0.055 rad on Robot I, left it at its bound for strides
+# after +20 N s stance pushes while the speed ran away: 0 of 15 runs; at the cone, 0.27 rad,
+# 15 of 15, the same at 1.5x and 4.5x the old bound)
 U_BOUND_BACK = 2.0  # the bound of a backward placement, in acceptable excursions
-U_BOUND_FACTOR = 2.0  # event inputs are clipped at this many acceptable excursions
+U_BOUND_FACTOR = 2.0  # the push-off input's bounds, in acceptable excursions
 FD_STEP_X = (0.02, 0.003)  # central-difference steps of the apex state: m/s, m
 FD_STEP_U = (0.01, 0.002)  # of the inputs: rad, m
 SETTLE_STRIDES = 20  # strides of the closed loop to reach its steady cycle (operating point)
@@ -208,6 +217,21 @@ def input_scales(table: Any, model: Any, speed: float) -> tuple[float, float]:
     return place, PUSH_FRACTION * float(length.max() - length.min())
 
 
+def placement_bound(table: Any, model: Any, mu: float = FRICTION_MU) -> float:
+    """The largest forward placement (rad, the input's unit: the landing toe moved forward by
+    this many landing-leg lengths L at the landing toe's height, ``controllers.kernels``
+    ``place_dir``) of a gait, from the friction cone: the landing leg's angle from the
+    vertical, phi (hip to toe at the reference touchdown, theta there), may grow until a
+    ground force along the leg reaches the cone's edge, tan(phi) = mu. With the toe at
+    (L sin theta + L u, -L cos theta) from the hip that is u = mu cos(theta) - sin(theta).
+    A physical limit, not a design margin: beyond it the landing leg's braking force slips."""
+    hip, _, _ = model.point("hip", table.q[-2:-1])
+    toe_w, _, _ = model.point("toe_w", table.q[-2:-1])
+    d = toe_w[0] - hip[0]
+    theta = float(np.arctan2(d[0], -d[1]))
+    return mu * math.cos(theta) - math.sin(theta)
+
+
 def lqr_gain(a: Array, b: Array, speed: float, u_scale: tuple[float, float]) -> Array:
     """K (N_U, N_X + 1) on [x - x*, z] from the apex map (A, B) with the speed integral, by the
     discrete algebraic Riccati equation with Bryson's weights."""
@@ -240,7 +264,7 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
     base = derive_gains(table.stance, table.stride - table.stance,
                         model.total_mass * model.params.g, speed)
     u_scale = input_scales(table, model, speed)
-    u_max = (U_BOUND_FACTOR * u_scale[0], U_BOUND_FACTOR * u_scale[1])
+    u_max = (placement_bound(table, model), U_BOUND_FACTOR * u_scale[1])
     u_min = (-U_BOUND_BACK * u_scale[0], -U_BOUND_FACTOR * u_scale[1])
     record: dict[str, Any] = {"passes": []}
     # pass 1: at the first apex, no event feedback
