@@ -81,7 +81,7 @@ def test_no_recontact_after_liftoff_and_no_bounce(run20):
     lift-off (the force decays over the step in which the lift-off is sensed) the toe that
     left carries no force for the whole flight; and from 2 ms after a touchdown to 2 ms
     before the lift-off the support toe never lets go (its force stays above 10 % of body
-    weight: no bounce; measured minimum 220-290 N, a third of body weight and more)."""
+    weight: no bounce; measured minimum 235-304 N, a third of body weight and more)."""
     from biped_mj.sim.summary import body_weight
 
     a, ev = run20.arrays, run20.summary["events"]
@@ -124,7 +124,7 @@ def test_landings_on_time_and_loaded(run20):
 def test_contacts_inside_the_controllers_friction_cone(run20):
     """In stance the support toe's force stays inside the cone |F_t| <= 0.5 F_n that the
     stance torques enforce on the model's prediction (the MJCF's friction is 1.0: slipping
-    would need twice that; measured at most 0.25). Loaded samples only (F_n > 10 N; below
+    would need twice that; measured at most 0.27). Loaded samples only (F_n > 10 N; below
     that the elliptic cone's tangential part is noise)."""
     a = run20.arrays
     idx = np.arange(len(a["t"]))
