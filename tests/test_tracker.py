@@ -96,14 +96,14 @@ def test_event_gains_stabilise_the_apex_map(record_i: dict) -> None:
 
 @pytest.mark.parametrize("robot", ["I", "II"])
 @pytest.mark.parametrize("gait", ["collocated", "collocated@1.50", "collocated@4.50"])
-def test_placement_bound_is_the_friction_cone(robot: str, gait: str) -> None:
-    """The forward placement bound puts the landing leg at the friction cone's angle: moving
-    the landing pose's flight outputs by ``u_max * place_dir`` (the kernel's placement) turns
-    the hip-to-toe line from its reference angle to atan(mu). Tolerance: 10 % of that turn
-    (the placement direction is the outputs' first-order map at the landing pose, and the
-    turn is 0.08-0.27 rad: its second-order error lifts the toe by up to 5 cm and overshoots
-    the angle by up to 8 %). And the bound is positive and at least the Bryson scale's
-    placement (``input_scales``): the cone leaves room to brake on every family gait."""
+def test_placement_bounds_are_the_cone_and_the_vertical(robot: str, gait: str) -> None:
+    """The placement's bounds put the landing leg at its physical limits: moving the landing
+    pose's flight outputs by ``u * place_dir`` (the kernel's placement) turns the hip-to-toe
+    line from its reference angle to atan(mu) at the forward bound and to the vertical at the
+    backward one. Tolerance: 10 % of each turn (the placement direction is the outputs'
+    first-order map at the landing pose, and the turns are 0.08-0.39 rad: its second-order
+    error moves the toe's height by up to 5 cm and the angle by up to 8 % of the turn). And
+    both bounds are wider than the Bryson scale's placement (``input_scales``)."""
     from biped_mj.gait.table import StrideTable
     from biped_mj.robot.model import Biped
     from controllers.kernels import FLIGHT
@@ -111,7 +111,7 @@ def test_placement_bound_is_the_friction_cone(robot: str, gait: str) -> None:
     model = Biped(robot)
     table = StrideTable.from_trajectory(load_trajectory(gait, robot), model)
     ctl = _tracker_without_limits(model, table)
-    u_max = eventgains.placement_bound(table, model, G.FRICTION_MU)
+    back, forward = eventgains.placement_bounds(table, model, G.FRICTION_MU)
     q0 = table.q[-2]
     h = ctl.outputs[FLIGHT]
     m9 = np.vstack([model.joint_matrix[:1], h])
@@ -122,11 +122,14 @@ def test_placement_bound_is_the_friction_cone(robot: str, gait: str) -> None:
                                                     + u * ctl.consts.place_dir]))
         return _swing_leg(model, q)[1]
 
-    turn = math.atan(G.FRICTION_MU) - leg_angle(0.0)
-    assert turn > 0.05
-    assert leg_angle(u_max) == pytest.approx(math.atan(G.FRICTION_MU), abs=0.1 * turn)
+    theta = leg_angle(0.0)
+    cone = math.atan(G.FRICTION_MU)
+    assert 0.05 < theta < cone - 0.05
+    assert leg_angle(forward) == pytest.approx(cone, abs=0.1 * (cone - theta))
+    assert leg_angle(back) == pytest.approx(0.0, abs=0.1 * theta)
     speed = load_trajectory(gait, robot).spec.speed_mps
-    assert u_max > eventgains.input_scales(table, model, speed)[0]
+    scale = eventgains.input_scales(table, model, speed)[0]
+    assert forward > scale and -back > scale
 
 
 def test_event_gains_cached_by_gait(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:

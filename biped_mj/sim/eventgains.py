@@ -19,9 +19,9 @@ balance", MIT Press 1986):
   map is [[A, 0], [C A, 1]], [[B], [C B]] (C picks the speed), and K solves the discrete LQR
   (``scipy.linalg.solve_discrete_are``) with Bryson's weights: Q = diag(1 / x_max^2), R =
   diag(1 / u_max^2) from the stated acceptable excursions (``SPEED_TOL`` etc.).
-- The inputs are clipped: a forward placement at the friction cone (``placement_bound``: the
-  landing leg turned to atan(mu) from the vertical), a backward one and the push-off at
-  ``U_BOUND_BACK`` and ``U_BOUND_FACTOR`` acceptable excursions.
+- The inputs are clipped: the placement at its physical bounds (``placement_bounds``: the
+  landing leg turned forward to the friction cone's edge, back to the vertical), the push-off
+  at ``U_BOUND_FACTOR`` acceptable excursions.
 - Operating point: first linearised at the first apex of a run from the reference's
   mid-stance; then the closed loop with that K is run to a steady cycle, whose apex state and
   inputs become ``x_ref`` (height) and ``u_ff``, and the map is linearised again there.
@@ -66,12 +66,14 @@ INTEGRAL_STRIDES = 4.0  # the speed integral's excursion: SPEED_TOL over this ma
 # leg's own length excursion
 NEUTRAL_SPEED_CHANGE = 0.1  # fraction of the gait's speed
 PUSH_FRACTION = 0.2  # of the stance leg's (toe to hip) length excursion over the stance
-# the inputs' bounds: a forward placement up to the friction cone (``placement_bound``, a
-# physical limit); a backward placement and the push-off at these many acceptable excursions
-# (a forward bound of 2 excursions, 0.055 rad on Robot I, left it at its bound for strides
-# after +20 N s stance pushes while the speed ran away: 0 of 15 runs; at the cone, 0.27 rad,
-# 15 of 15, the same at 1.5x and 4.5x the old bound)
-U_BOUND_BACK = 2.0  # the bound of a backward placement, in acceptable excursions
+# the inputs' bounds: the placement's are physical (``placement_bounds``: forward to the
+# friction cone, back to the vertical leg); the push-off's at this many acceptable
+# excursions. (The placement's at 2 excursions, 0.055 rad on Robot I, were met after stance
+# pushes: +20 N s, the speed ran away with the placement at its bound, 0 of 15 runs; -20 N s,
+# the placement at its backward bound and the next stance stalled, 0 of 15. At the physical
+# bounds 15 and 15 of 15; Robot II, whose 2-excursion bounds held all 30, then fails -20 N s
+# 20 ms after touchdown on 5 of 5: the larger backward placement the LQR asks, 0.11 rad,
+# saturates the next stance.)
 U_BOUND_FACTOR = 2.0  # the push-off input's bounds, in acceptable excursions
 FD_STEP_X = (0.02, 0.003)  # central-difference steps of the apex state: m/s, m
 FD_STEP_U = (0.01, 0.002)  # of the inputs: rad, m
@@ -217,19 +219,20 @@ def input_scales(table: Any, model: Any, speed: float) -> tuple[float, float]:
     return place, PUSH_FRACTION * float(length.max() - length.min())
 
 
-def placement_bound(table: Any, model: Any, mu: float = FRICTION_MU) -> float:
-    """The largest forward placement (rad, the input's unit: the landing toe moved forward by
-    this many landing-leg lengths L at the landing toe's height, ``controllers.kernels``
-    ``place_dir``) of a gait, from the friction cone: the landing leg's angle from the
-    vertical, phi (hip to toe at the reference touchdown, theta there), may grow until a
-    ground force along the leg reaches the cone's edge, tan(phi) = mu. With the toe at
-    (L sin theta + L u, -L cos theta) from the hip that is u = mu cos(theta) - sin(theta).
-    A physical limit, not a design margin: beyond it the landing leg's braking force slips."""
+def placement_bounds(table: Any, model: Any, mu: float = FRICTION_MU) -> tuple[float, float]:
+    """The placement's physical bounds (rad, the input's unit: the landing toe moved forward
+    by this many landing-leg lengths L at the landing toe's height, ``controllers.kernels``
+    ``place_dir``), (backward, forward): with the landing leg theta from the vertical at the
+    reference touchdown (hip to toe) and the toe at (L sin theta + L u, -L cos theta) from the
+    hip, the leg may turn forward until a ground force along it reaches the friction cone's
+    edge, tan = mu: u = mu cos(theta) - sin(theta) (beyond, the landing leg's braking force
+    slips); and back until it is vertical: u = -sin(theta) (beyond, the toe lands behind the
+    hip and the stance has no braking part left to shorten)."""
     hip, _, _ = model.point("hip", table.q[-2:-1])
     toe_w, _, _ = model.point("toe_w", table.q[-2:-1])
     d = toe_w[0] - hip[0]
     theta = float(np.arctan2(d[0], -d[1]))
-    return mu * math.cos(theta) - math.sin(theta)
+    return -math.sin(theta), mu * math.cos(theta) - math.sin(theta)
 
 
 def lqr_gain(a: Array, b: Array, speed: float, u_scale: tuple[float, float]) -> Array:
@@ -264,8 +267,9 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
     base = derive_gains(table.stance, table.stride - table.stance,
                         model.total_mass * model.params.g, speed)
     u_scale = input_scales(table, model, speed)
-    u_max = (placement_bound(table, model), U_BOUND_FACTOR * u_scale[1])
-    u_min = (-U_BOUND_BACK * u_scale[0], -U_BOUND_FACTOR * u_scale[1])
+    back, forward = placement_bounds(table, model)
+    u_max = (forward, U_BOUND_FACTOR * u_scale[1])
+    u_min = (back, -U_BOUND_FACTOR * u_scale[1])
     record: dict[str, Any] = {"passes": []}
     # pass 1: at the first apex, no event feedback
     gains = TrackerGains(**{**base.__dict__, "u_min": u_min, "u_max": u_max})
