@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench clean collocated-gaits consistent-gaits
+.PHONY: run test lint bench clean collocated-gaits consistent-gaits gain-sweep
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -36,6 +36,13 @@ collocated-gaits: $(STAMP)
 # paper`'s solve, refined and polished to an exact periodic orbit as the collocated ones are
 consistent-gaits: $(STAMP)
 	$(VENV)/bin/python -c "from biped_mj.app.commands import collocated_builtin_cmd as c; c(cost='tracking')"
+
+# the tracker's gain sweep (biped_mj.analysis.gain_sweep): the baseline suite once unscaled
+# and once per gain x factor 0.7, 1.3, both robots; about 35 min on 2 cores
+gain-sweep: $(STAMP)
+	for r in i ii; do $(VENV)/bin/biped-mj robustness --robot $$(echo $$r | tr a-z A-Z) \
+	  --gait collocated --sweep baseline --gain-sweep 0.7,1.3 --out renders/gain_sweep_robot_$$r \
+	  || exit 1; done
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -23,7 +23,8 @@ accelerations while the passive coordinates follow physics.
   unloaded past mid-stance. Legs are relabelled at each touchdown and the stance reference is
   entered through a cubic blend from the measured output error. Past the nominal touchdown
   the flight reference goes on at its landing rates less the swing leg's shortening (the
-  leg's length held, its angle turning on: a lower floor is met at the designed leg length).
+  leg's length held, its angle turning on: a lower floor is met at the designed leg length),
+  reached from the landing rates as exp(-omega t) at the outputs' bandwidth (no step).
 - Ground force: in pinned stance the computed torque gives the force the floor must supply,
   affine in the commanded output accelerations; where it leaves the friction cone 0.5 or its
   normal part falls below ``f_min``, the accelerations take the least change (weighted by

@@ -28,16 +28,18 @@ own linearly over its K strides (the constants replaced between strides, the arr
 types unchanged): the whole offset in the switch stride, none from K strides on.
 Without it a switch down at speed falls (Robot I 3.25 -> 3.00 and 4.50 ->
 4.25 m/s, within two strides: the stepped 8 % speed error is outside what the linear stride
-controller holds); with it both hold.
+controller holds); with it both hold the switch itself.
 
-What a switch does not bridge (measured, seed 0): Robot I 2.50 -> 2.75 m/s, where the
-family's timing jumps (stance 0.277 -> 0.166 s, flight 0.051 -> 0.084 s), falls within a
-stride of the switch (2.75 -> 2.50 holds); Robot II 2.25 <-> 2.50 falls in both directions
-(stance 0.253 / 0.237 s).
+What a switch does not bridge (measured, seed 0, the family with human timing bounds): Robot
+II 4.25 -> 4.00 m/s falls within 2 strides (3.5:4.25:3.5; 4.00 -> 4.25 holds), where the
+family's landing changes (README, "Speed changes in a run"); Robot I in 2.75:4.5:2.75 over
+300 strides falls 6 strides after its 4.50 -> 4.25 switch, the speed running away (4.54 ->
+4.87 m/s). (On the earlier fixed-range family Robot I 2.50 -> 2.75, where its timing jumped,
+stance 0.277 -> 0.166 s, and Robot II 2.25 <-> 2.50 fell.)
 
-A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; Robot II
-at 2.75, 3.00 and 3.25 m/s with the present code) cannot be part of a profile: the
-run is refused with a one-line ``ValueError`` naming it before a step is taken.
+A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; none of
+the shipped family gaits with the present code) cannot be part of a profile: the run is
+refused with a one-line ``ValueError`` naming it before a step is taken.
 """
 
 from __future__ import annotations
