@@ -41,7 +41,7 @@ consistent-gaits: $(STAMP)
 # and once per gain x factor 0.7, 1.3, both robots; about 35 min on 2 cores
 gain-sweep: $(STAMP)
 	for r in i ii; do $(VENV)/bin/biped-mj robustness --robot $$(echo $$r | tr a-z A-Z) \
-	  --gait collocated --sweep baseline --gain-sweep 0.7,1.3 --out renders/gain_sweep_robot_$$r \
+	  --gait collocated --sweep baseline --gain-sweep 0.7,1.3 --out docs/gain_sweep/robot_$$r \
 	  || exit 1; done
 
 clean:
