@@ -296,7 +296,7 @@ def _reference(
     i = min(int(x), y.shape[0] - 2)
     f = x - i
     late = tau - c.stride
-    omega = math.sqrt(c.kp)
+    omega = math.sqrt(c.kp) if late > 0.0 else 0.0  # only past the nominal touchdown
     flight = st.si[_PHASE] == FLIGHT
     tf_flight = c.stride - c.stance
     s0, s1, s2 = _smooth((tau - c.stance) / tf_flight)
