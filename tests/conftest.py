@@ -115,3 +115,14 @@ def rel_err(a: Array, b: Array) -> float:
 def derivative(f: Callable[[float], Array], h: float) -> Array:
     """d f(t) / dt at t = 0 by the 5-point central stencil; error O(h^4) + O(eps |f| / h)."""
     return (8.0 * (f(h) - f(-h)) - (f(2 * h) - f(-2 * h))) / (12.0 * h)
+
+
+@pytest.fixture
+def no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fails the test if a closed-loop run starts: bad input must be reported before any."""
+    from biped_mj.sim import rollout
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a simulation started before the bad input was reported")
+
+    monkeypatch.setattr(rollout, "simulate", refuse)

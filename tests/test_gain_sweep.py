@@ -26,7 +26,6 @@ from biped_mj.analysis.robustness import Sweep, run_sweep
 from biped_mj.app import cli
 from biped_mj.app.cli import main
 from biped_mj.gait.trajectory import load_trajectory
-from biped_mj.sim import rollout
 from biped_mj.sim.eventgains import event_gains
 from biped_mj.sim.rollout import ClosedLoop, simulate
 
@@ -127,14 +126,6 @@ def test_f_on_below_f_off_gives_the_trackers_own_error() -> None:
 def test_cli_lists_the_same_gain_names() -> None:
     assert cli.GAIN_SCALE_NAMES == rb.GAIN_SCALE_NAMES
     assert set(gs.GAINS) <= set(rb.GAIN_SCALE_NAMES)
-
-
-@pytest.fixture
-def no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
-    def refuse(*args: Any, **kwargs: Any) -> None:
-        raise AssertionError("a simulation started before the bad input was reported")
-
-    monkeypatch.setattr(rollout, "simulate", refuse)
 
 
 @pytest.mark.usefixtures("no_simulation")

@@ -179,14 +179,6 @@ def test_robustness_command_writes_json_table_and_figures(
         out / "cases.md").read_text()
 
 
-@pytest.fixture
-def no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
-    def refuse(*args: Any, **kwargs: Any) -> None:
-        raise AssertionError("a simulation started before the bad input was reported")
-
-    monkeypatch.setattr(rollout, "simulate", refuse)
-
-
 @pytest.mark.usefixtures("no_simulation")
 @pytest.mark.parametrize(
     "content, extra, detail",
