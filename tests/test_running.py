@@ -84,20 +84,53 @@ def test_no_recontact_after_liftoff_and_no_bounce(run20):
     weight: no bounce; measured minimum 235-304 N, a third of body weight and more)."""
     from biped_mj.sim.summary import body_weight
 
-    a, ev = run20.arrays, run20.summary["events"]
+    own, flight, inner = _support_toe(run20)
+    assert flight.sum() > 3000
+    assert own[flight].max() == 0.0
+    assert inner.sum() > 3000
+    assert own[inner].min() > 0.1 * body_weight()
+
+
+def _support_toe(ro):
+    """The support-labelled toe's normal force (N) per step, and the masks of the flight from
+    2 ms after each lift-off and of the stance from 2 ms after each touchdown to 2 ms before
+    its lift-off."""
+    a, ev = ro.arrays, ro.summary["events"]
     t, fn = a["t"], a["grf"][..., 2]
     own = fn[np.arange(len(t)), a["support"]]
     lift = [x for k, x in ev if k == "liftoff"]
     touch = [x for k, x in ev if k == "touchdown"]
     flight = (a["phase"] == 1) & (_since(t, lift) > 0.002)
-    assert flight.sum() > 3000
-    assert own[flight].max() == 0.0
     inner = np.zeros(len(t), dtype=bool)
     for t0 in touch:
         t1 = min((x for x in lift if x > t0), default=None)
         if t1 is not None:
             inner |= (t > t0 + 0.002) & (t < t1 - 0.002)
-    assert inner.sum() > 3000
+    return own, flight, inner
+
+
+_UNLOADED_LANDING = pytest.mark.xfail(strict=True, reason=(
+    "the gait's designed stance starts unloaded (-3 / -7 N just after the impact): the toe "
+    "bounces off 18-19 ms after each touchdown (docs/design.md, section 5)"))
+
+
+@pytest.mark.parametrize("speed", ["4.00", pytest.param("4.25", marks=_UNLOADED_LANDING),
+                                   pytest.param("4.50", marks=_UNLOADED_LANDING)])
+def test_fast_family_gaits_land_without_a_bounce(speed):
+    """Robot II's fastest family gaits, 20 strides: the support toe stays above 10 % of body
+    weight inside every stance, as on the collocated gait. 4.00 m/s holds (its designed
+    stance starts at 1853 N); 4.25 and 4.50 m/s do not (their designed normal force starts at
+    -3 and -7 N: the rigid impact alone catches the fall and the toe carries almost nothing
+    for 15 ms after it; in MuJoCo the toe leaves the floor 18-19 ms after each touchdown, for
+    23 and 30 ms, inside the tracker's stance, which lasts the reference's 0.157 and 0.153 s:
+    the contact time, the summary's stance, is that much short). A known defect of those two
+    gait files, kept visible here (strict: a fix must remove the mark)."""
+    from biped_mj.sim.summary import body_weight
+
+    ro = simulate("II", f"collocated@{speed}", strides=20, seed=0, progress=False)
+    assert not ro.summary["fell"], ro.summary["fall_reason"]
+    own, _, inner = _support_toe(ro)
+    assert inner.sum() > 1500
     assert own[inner].min() > 0.1 * body_weight()
 
 
