@@ -49,7 +49,7 @@ def test_settle_strides_from_slowest_eigenvalue() -> None:
 
 
 @pytest.mark.parametrize(("robot", "profile", "strides"),
-                         [("I", "2:2.5:2", 110), ("II", "3.5:4:3.5", 200)])
+                         [("I", "2:2.5:2:2", 130), ("II", "3.5:4:3.5", 200)])
 def test_profile_run_no_fall_and_holds(robot: str, profile: str, strides: int) -> None:
     ro = simulate_profile(robot, profile, strides)
     s = ro.summary
@@ -69,11 +69,17 @@ def test_profile_run_no_fall_and_holds(robot: str, profile: str, strides: int) -
     for w in sw:
         assert w["stride"] - prev >= ks[w["from_mps"]]
         prev = w["stride"]
-    # the end of each hold: the measured stride speed within HELD_TOL of the gait's speed
+    # no gait's target above its own speed: a step up ramps the new gait up from below, a
+    # step down slows the held gait to the next one's speed before the hand-over
+    target = np.asarray(s["target_speed_mps"])
+    assert np.all(target <= held + 1e-12)
+    assert np.all(target >= held - 0.25 - 1e-12)
+    # the end of each hold: the measured stride speed within HELD_TOL of the target speed
+    # (the gait's own, or the next gait's where the held gait has slowed to it)
     ends = [w["stride"] - 1 for w in sw] + [strides - 1]
     for e in ends:
         assert math.isfinite(meas[e])
-        assert abs(meas[e] - held[e]) <= HELD_TOL * held[e], (e, meas[e], held[e])
+        assert abs(meas[e] - target[e]) <= HELD_TOL * target[e], (e, meas[e], target[e])
 
 
 def test_each_gait_tracker_built_once(monkeypatch) -> None:  # noqa: ANN001

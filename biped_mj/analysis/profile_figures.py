@@ -25,6 +25,9 @@ def profile_figure(summary: dict[str, Any], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(k, c, "k--", lw=1.2, label="commanded (profile)")
     ax.step(k, g, "C1", where="mid", lw=1.2, label="family gait tracked")
+    if "target_speed_mps" in summary:
+        t = np.asarray(summary["target_speed_mps"], dtype=float)
+        ax.plot(k, t, "C2", lw=1.0, label="its speed target")
     ax.plot(k, m, "C0.-", ms=3, lw=1.0, label="measured (hip, per stride)")
     for w in summary.get("switches", []):
         ax.axvline(w["stride"], color="0.8", lw=0.8, zorder=0)

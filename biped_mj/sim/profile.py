@@ -4,7 +4,8 @@ A profile ``V1:V2:...:Vn`` (m/s, each a speed of ``gait.spec.FAMILY_SPEEDS``) is
 speed per stride: piecewise linear through the values, the n knots evenly spaced over the
 run's strides (knot j at stride j (N - 1) / (n - 1) of N strides; one value: held); a value
 repeated holds it. The run tracks the family gait ``collocated@V`` nearest the commanded
-speed, stepping to a neighbouring family speed (0.25 m/s apart) at most once per K strides,
+speed, stepping to a neighbouring family speed (0.25 m/s apart) at most once per K strides
+(a step down takes the K strides of its slow-down, below),
 where K is the strides the held gait's event-gain closed loop takes to settle to
 ``SETTLE_FRACTION``: K = ceil(ln(SETTLE_FRACTION) / ln(rho)), rho the largest closed-loop
 eigenvalue modulus of its stride-to-stride LQR (``sim.eventgains``, its last pass).
@@ -22,20 +23,28 @@ the apex of the flight before instead was measured no better: Robot II held 3.5-
 0.1 % handing over at the touchdown, within 2.6 % at the apex, where the switch stride itself
 mixes both gaits.)
 
-The speed target is not stepped: after a switch the new tracker's speed target and reference
-apex speed (``TrackerConsts.v_target``, ``x_ref[0]``) start at the old gait's and move to its
-own linearly over its K strides (the constants replaced between strides, the arrays'
-types unchanged): the whole offset in the switch stride, none from K strides on.
-Without it a switch down at speed falls (Robot I 3.25 -> 3.00 and 4.50 ->
-4.25 m/s, within two strides: the stepped 8 % speed error is outside what the linear stride
-controller holds); with it both hold the switch itself.
+The speed target is not stepped, and no gait runs above its own speed. A step up hands over
+at once, and the new tracker's speed target and reference apex speed
+(``TrackerConsts.v_target``, ``x_ref[0]``) start at the old gait's speed and move to its own
+linearly over its K strides (the constants replaced between strides, the arrays' types
+unchanged). A step down first moves the held gait's target down to the next gait's speed
+over the held gait's K strides and hands over then, to a tracker at its own target (the
+summary's ``target_speed_mps``). A gait run above its own speed traverses its stance
+reference faster than designed, and the torques its accelerations need grow with the square
+of the phase rate, where the gait already uses up to ``torque_fraction`` (80 %) of the
+limits: Robot I's 4.25 m/s gait handed the 4.54 m/s of its 4.50 neighbour (the target
+ramped from 4.50) saturated for 46-134 steps a stride and its speed ran away to 4.92 m/s and
+fell within 5 strides; the 4.50 gait slowed to 4.21 m/s first (no more saturated steps than
+at its own speed) hands over to the 4.25 gait, which holds (4.30 m/s, 2-3 saturated steps a
+stride). With the target stepped instead of ramped, a switch down at speed fell too (Robot I
+3.25 -> 3.00 and 4.50 -> 4.25 m/s, within two strides: the stepped 8 % speed error is
+outside what the linear stride controller holds).
 
 What a switch does not bridge (measured, seed 0, the family with human timing bounds): Robot
-II 4.25 -> 4.00 m/s falls within 2 strides (3.5:4.25:3.5; 4.00 -> 4.25 holds), where the
-family's landing changes (README, "Speed changes in a run"); Robot I in 2.75:4.5:2.75 over
-300 strides falls 6 strides after its 4.50 -> 4.25 switch, the speed running away (4.54 ->
-4.87 m/s). (On the earlier fixed-range family Robot I 2.50 -> 2.75, where its timing jumped,
-stance 0.277 -> 0.166 s, and Robot II 2.25 <-> 2.50 fell.)
+II 4.25 -> 4.00 m/s falls at the hand-over (3.5:4.25:3.5; 4.00 -> 4.25 holds), with the
+4.25 gait slowed to 3.97 m/s first or not: its landing differs (its toe bounces at every
+touchdown, README, "Closed loop"). (On the earlier fixed-range family Robot I 2.50 -> 2.75,
+where its timing jumped, stance 0.277 -> 0.166 s, and Robot II 2.25 <-> 2.50 fell.)
 
 A family gait whose event-gain procedure fell (``sim.eventgains``: no event feedback; none of
 the shipped family gaits with the present code) cannot be part of a profile: the run is
@@ -164,6 +173,18 @@ def _ramped(g: _Gait, offset: float) -> Any:
     return c._replace(x_ref=x_ref, v_target=c.v_target + offset)
 
 
+def _ramp_speed(v: float, stride: int, ramps: list[tuple[int, int, float, float, float]]
+                ) -> float:
+    """The target speed (m/s) of gait ``v`` at ``stride``: its speed plus the offset of the
+    last ramp of ``ramps`` (start, strides, gait, offset at the start, at the end) begun by
+    then."""
+    off = 0.0
+    for s0, n_r, vg, off0, off1 in ramps:
+        if s0 <= stride and vg == v:
+            off = off0 + (off1 - off0) * min(max((stride - s0) / n_r, 0.0), 1.0)
+    return v + off
+
+
 def _nearest(speed: float) -> float:
     return min(FAMILY_SPEEDS, key=lambda s: abs(s - speed))
 
@@ -191,44 +212,71 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
         return gaits[v]
 
     loop.start(seed)
-    # the schedule: at most one neighbour step per K strides of the gait held
+    # the schedule: at most one neighbour step per K strides of the gait held. A step up hands
+    # over at once and ramps the new gait's target up from the old gait's speed over the new
+    # gait's K; a step down first ramps the held gait's target down to the new gait's speed
+    # over the held gait's K and hands over then: either way no gait runs above its own
+    # speed (module docstring)
     held = np.empty(strides)
+    target_speed = np.empty(strides)
     switches: list[tuple[int, float, float]] = []
-    v, last = v0, 0
-    for s in range(strides):
-        target = _nearest(float(commanded[s]))
-        if target != v and s - last >= gait(v).settle:
-            nv = round(float(v + FAMILY_STEP * np.sign(target - v)), 2)
+    ramps: list[tuple[int, int, float, float, float]] = []  # start, strides, gait, offsets
+    v, last, s = v0, 0, 0
+    ramp_end = gait(v0).settle  # the stride from which the held gait runs at its own target
+    while s < strides:
+        want = _nearest(float(commanded[s]))
+        down = want < v and s >= ramp_end  # its K strides are the slow-down itself
+        if want != v and (down or (want > v and s - last >= gait(v).settle)):
+            nv = round(float(v + FAMILY_STEP * np.sign(want - v)), 2)
+            ramp_end = s
+            if nv < v:  # down: the held gait slows to nv first
+                k = gait(v).settle
+                ramps.append((s, k, v, 0.0, nv - v))
+                for j in range(s, min(s + k, strides)):
+                    held[j] = v
+                    target_speed[j] = v + (nv - v) * (j - s) / k
+                s += k
+                if s >= strides:
+                    break
+                ramps.append((s, 1, nv, 0.0, 0.0))
+            else:  # up: hand over now, the new gait's target from v
+                ramps.append((s, gait(nv).settle, nv, v - nv, 0.0))
+                ramp_end = s + gait(nv).settle
             switches.append((s, v, nv))
             v, last = nv, s
             gait(v)
         held[s] = v
+        target_speed[s] = _ramp_speed(v, s, ramps)
+        s += 1
     m = loop.m
     horizon = (strides + 1) * max(gait(x).tracker.table.stride for x in gaits) * 1.5
     n_max = int(np.ceil(horizon / m.opt.timestep))
     log = L.new_log(m, min(n_max, LOG_ROWS))
     pending = list(switches)
-    ramp: list[Any] = []  # [gait, first stride, strides, offset at the start (m/s)]
+    pending_ramps = list(ramps)
+    ramp: tuple[int, int, float, float, float] | None = None
+    done: list[tuple[int, float, float]] = []
     wall0 = time.perf_counter()
     while loop.vi[L.N_STEPS] < n_max and loop.ctl.stride < strides and not loop.fell:
         ctl = loop.ctl
-        if ramp:  # the target moves from the old gait's speed to the new one's, per stride
-            gr, s0, n_r, off = ramp
+        if pending_ramps and ctl.stride >= pending_ramps[0][0]:
+            ramp = pending_ramps.pop(0)
+        if ramp is not None:  # the target, per stride (``ramps``), set before a hand-over
+            s0, n_r, vg, off0, off1 = ramp
             frac = min(max((ctl.stride - s0) / n_r, 0.0), 1.0)
-            ctl.consts = _ramped(gr, off * (1.0 - frac))
-            if frac >= 1.0:
-                ramp = []
+            gaits[vg].tracker.consts = _ramped(gaits[vg], off0 + (off1 - off0) * frac)
+            if frac >= 1.0 and off1 == 0.0:
+                ramp = None
         # the hand-over, at the switch stride's touchdown (the compiled segment stops there)
         if pending and ctl.stride >= pending[0][0]:
-            s, ov, nv = pending.pop(0)
-            gr = gaits[nv]
-            ramp = [gr, ctl.stride, gr.settle, ov - nv]
-            gr.tracker.consts = _ramped(gr, ov - nv)
-            _hand_over(ctl, gr.tracker)
-            loop.ctl = gr.tracker
-            continue
+            sw = pending.pop(0)
+            _hand_over(ctl, gaits[sw[2]].tracker)
+            loop.ctl = gaits[sw[2]].tracker
+            done.append(sw)
         stop = pending[0][0] if pending else strides
-        if ramp:
+        if pending_ramps:
+            stop = min(stop, pending_ramps[0][0])
+        if ramp is not None:
             stop = min(stop, ctl.stride + 1)
         n = int(loop.vi[L.N_STEPS])
         if n + CHUNK_STEPS > len(log.t):
@@ -261,9 +309,10 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
         "gaits": {family_name(x): {"settle_strides": gr.settle, "slowest_eig_abs": gr.rho,
                                    "gait_sha256": gait_sha256(gr.traj.spec)}
                   for x, gr in sorted(gaits.items())},
-        "switches": [{"stride": s, "from_mps": a, "to_mps": b} for s, a, b in switches],
+        "switches": [{"stride": s, "from_mps": a, "to_mps": b} for s, a, b in done],
         "commanded_speed_mps": commanded.tolist(),
         "gait_speed_mps": held.tolist(),
+        "target_speed_mps": target_speed.tolist(),
         "measured_speed_mps": measured.tolist(),
         "strides_completed": int(loop.ctl.stride),
         "fell": loop.fell,
