@@ -82,6 +82,30 @@ def test_profile_run_no_fall_and_holds(robot: str, profile: str, strides: int) -
         assert abs(meas[e] - target[e]) <= HELD_TOL * target[e], (e, meas[e], target[e])
 
 
+def test_plan_never_steps_the_target_nor_runs_a_gait_above_its_speed() -> None:
+    """The schedule alone (``plan_profile``, no simulation) of 2 -> 3 -> 2 m/s over 200
+    strides with K = 7 for every gait: the speed target moves by at most 0.25 m/s / K a
+    stride, including at every hand-over (no step: up, the new gait starts at the old one's
+    speed; down, the held gait has already slowed to the next one's), never exceeds the speed
+    of the gait held and stays within one family step below it; the gait steps by one
+    neighbour at a time, at most once per K strides, reaches 3 m/s and comes back to 2."""
+    from biped_mj.sim.profile import plan_profile
+
+    k = 7
+    commanded = np.interp(np.arange(200), [0, 99.5, 199], [2.0, 3.0, 2.0])
+    held, target, switches, _ = plan_profile(commanded, 2.0, lambda v: k)
+    assert held.max() == 3.0 and held[0] == held[-1] == 2.0
+    assert np.all(np.isclose(np.abs(np.diff(held)), 0.0) | np.isclose(np.abs(np.diff(held)),
+                                                                     0.25))
+    assert np.all(np.abs(np.diff(target)) <= 0.25 / k + 1e-12)
+    assert np.all(target <= held + 1e-12) and np.all(target >= held - 0.25 - 1e-12)
+    strides = [sw[0] for sw in switches]
+    assert np.all(np.diff(strides) >= k)
+    for s, a, b in switches:
+        assert held[s - 1] == a and held[s] == b
+        assert target[s] == pytest.approx(a if b > a else b, abs=1e-12)
+
+
 def test_each_gait_tracker_built_once(monkeypatch) -> None:  # noqa: ANN001
     """The first gait runs on the loop's own tracker (``ClosedLoop`` builds it); the profile
     builds one tracker per further gait only: 2 -> 2.25 m/s over 20 strides switches once

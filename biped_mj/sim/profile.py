@@ -56,6 +56,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -173,8 +174,55 @@ def _ramped(g: _Gait, offset: float) -> Any:
     return c._replace(x_ref=x_ref, v_target=c.v_target + offset)
 
 
-def _ramp_speed(v: float, stride: int, ramps: list[tuple[int, int, float, float, float]]
-                ) -> float:
+Ramp = tuple[int, int, float, float, float]  # first stride, strides, gait (m/s), offsets (m/s)
+
+
+def plan_profile(commanded: Array, v0: float, settle: Callable[[float], int]
+                 ) -> tuple[Array, Array, list[tuple[int, float, float]], list[Ramp]]:
+    """The schedule of a profile run: per stride (``commanded``, m/s) the family gait held and
+    its speed target (m/s), the hand-overs (stride, from, to) and the target ramps (first
+    stride, strides, gait, offset from the gait's speed at the start and at the end), from the
+    first gait ``v0`` and each gait's settle strides ``settle(v)``. At most one neighbour step
+    per K strides of the gait held. A step up hands over at once and ramps the new gait's
+    target up from the old gait's speed over the new gait's K; a step down first ramps the held
+    gait's target down to the new gait's speed over the held gait's K (its K strides are the
+    slow-down itself) and hands over then: either way no gait runs above its own speed
+    (module docstring)."""
+    strides = len(commanded)
+    held = np.empty(strides)
+    target = np.empty(strides)
+    switches: list[tuple[int, float, float]] = []
+    ramps: list[Ramp] = []
+    v, last, s = v0, 0, 0
+    ramp_end = settle(v0)  # the stride from which the held gait runs at its own target
+    while s < strides:
+        want = _nearest(float(commanded[s]))
+        down = want < v and s >= ramp_end
+        if want != v and (down or (want > v and s - last >= settle(v))):
+            nv = round(float(v + FAMILY_STEP * np.sign(want - v)), 2)
+            ramp_end = s
+            if nv < v:  # down: the held gait slows to nv first
+                k = settle(v)
+                ramps.append((s, k, v, 0.0, nv - v))
+                for j in range(s, min(s + k, strides)):
+                    held[j] = v
+                    target[j] = v + (nv - v) * (j - s) / k
+                s += k
+                if s >= strides:
+                    break
+                ramps.append((s, 1, nv, 0.0, 0.0))
+            else:  # up: hand over now, the new gait's target from v
+                ramps.append((s, settle(nv), nv, v - nv, 0.0))
+                ramp_end = s + settle(nv)
+            switches.append((s, v, nv))
+            v, last = nv, s
+        held[s] = v
+        target[s] = _ramp_speed(v, s, ramps)
+        s += 1
+    return held, target, switches, ramps
+
+
+def _ramp_speed(v: float, stride: int, ramps: list[Ramp]) -> float:
     """The target speed (m/s) of gait ``v`` at ``stride``: its speed plus the offset of the
     last ramp of ``ramps`` (start, strides, gait, offset at the start, at the end) begun by
     then."""
@@ -212,49 +260,15 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
         return gaits[v]
 
     loop.start(seed)
-    # the schedule: at most one neighbour step per K strides of the gait held. A step up hands
-    # over at once and ramps the new gait's target up from the old gait's speed over the new
-    # gait's K; a step down first ramps the held gait's target down to the new gait's speed
-    # over the held gait's K and hands over then: either way no gait runs above its own
-    # speed (module docstring)
-    held = np.empty(strides)
-    target_speed = np.empty(strides)
-    switches: list[tuple[int, float, float]] = []
-    ramps: list[tuple[int, int, float, float, float]] = []  # start, strides, gait, offsets
-    v, last, s = v0, 0, 0
-    ramp_end = gait(v0).settle  # the stride from which the held gait runs at its own target
-    while s < strides:
-        want = _nearest(float(commanded[s]))
-        down = want < v and s >= ramp_end  # its K strides are the slow-down itself
-        if want != v and (down or (want > v and s - last >= gait(v).settle)):
-            nv = round(float(v + FAMILY_STEP * np.sign(want - v)), 2)
-            ramp_end = s
-            if nv < v:  # down: the held gait slows to nv first
-                k = gait(v).settle
-                ramps.append((s, k, v, 0.0, nv - v))
-                for j in range(s, min(s + k, strides)):
-                    held[j] = v
-                    target_speed[j] = v + (nv - v) * (j - s) / k
-                s += k
-                if s >= strides:
-                    break
-                ramps.append((s, 1, nv, 0.0, 0.0))
-            else:  # up: hand over now, the new gait's target from v
-                ramps.append((s, gait(nv).settle, nv, v - nv, 0.0))
-                ramp_end = s + gait(nv).settle
-            switches.append((s, v, nv))
-            v, last = nv, s
-            gait(v)
-        held[s] = v
-        target_speed[s] = _ramp_speed(v, s, ramps)
-        s += 1
+    held, target_speed, switches, ramps = plan_profile(commanded, v0,
+                                                       lambda v: gait(v).settle)
     m = loop.m
     horizon = (strides + 1) * max(gait(x).tracker.table.stride for x in gaits) * 1.5
     n_max = int(np.ceil(horizon / m.opt.timestep))
     log = L.new_log(m, min(n_max, LOG_ROWS))
     pending = list(switches)
     pending_ramps = list(ramps)
-    ramp: tuple[int, int, float, float, float] | None = None
+    ramp: Ramp | None = None
     done: list[tuple[int, float, float]] = []
     wall0 = time.perf_counter()
     while loop.vi[L.N_STEPS] < n_max and loop.ctl.stride < strides and not loop.fell:
