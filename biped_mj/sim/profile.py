@@ -21,7 +21,9 @@ blend starts from the measured output error, as at any touchdown), and this stri
 inputs are recomputed with the new gait's gains from the last apex state. (Handing over at
 the apex of the flight before instead was measured no better: Robot II held 3.5-4.0 m/s within
 0.1 % handing over at the touchdown, within 2.6 % at the apex, where the switch stride itself
-mixes both gaits.)
+mixes both gaits. Handing over at the lift-off, so that the new gait's own flight leads to
+its own landing, holds Robot II's 4.25 -> 4.00 m/s but falls on the way up: Robot II at
+4.00 -> 4.25, Robot I at 4.25 -> 4.50 m/s.)
 
 The speed target is not stepped, and no gait runs above its own speed. A step up hands over
 at once, and the new tracker's speed target and reference apex speed
