@@ -208,7 +208,7 @@ def plan_profile(commanded: Array, v0: float, settle: Callable[[float], int]
                 ramps.append((s, k, v, 0.0, nv - v))
                 for j in range(s, min(s + k, strides)):
                     held[j] = v
-                    target[j] = v + (nv - v) * (j - s) / k
+                    target[j] = v + _offset(ramps[-1], j)
                 s += k
                 if s >= strides:
                     break
@@ -224,14 +224,20 @@ def plan_profile(commanded: Array, v0: float, settle: Callable[[float], int]
     return held, target, switches, ramps
 
 
+def _offset(ramp: Ramp, stride: int) -> float:
+    """m/s: a ramp's offset of its gait's target at ``stride``, linear from the start's to the
+    end's over its strides, held at either end."""
+    s0, n_r, _, off0, off1 = ramp
+    return off0 + (off1 - off0) * min(max((stride - s0) / n_r, 0.0), 1.0)
+
+
 def _ramp_speed(v: float, stride: int, ramps: list[Ramp]) -> float:
     """The target speed (m/s) of gait ``v`` at ``stride``: its speed plus the offset of the
-    last ramp of ``ramps`` (start, strides, gait, offset at the start, at the end) begun by
-    then."""
+    last ramp of ``ramps`` on it begun by then."""
     off = 0.0
-    for s0, n_r, vg, off0, off1 in ramps:
-        if s0 <= stride and vg == v:
-            off = off0 + (off1 - off0) * min(max((stride - s0) / n_r, 0.0), 1.0)
+    for r in ramps:
+        if r[0] <= stride and r[2] == v:
+            off = _offset(r, stride)
     return v + off
 
 
@@ -278,10 +284,9 @@ def simulate_profile(robot: str, profile: tuple[float, ...] | str, strides: int,
         if pending_ramps and ctl.stride >= pending_ramps[0][0]:
             ramp = pending_ramps.pop(0)
         if ramp is not None:  # the target, per stride (``ramps``), set before a hand-over
-            s0, n_r, vg, off0, off1 = ramp
-            frac = min(max((ctl.stride - s0) / n_r, 0.0), 1.0)
-            gaits[vg].tracker.consts = _ramped(gaits[vg], off0 + (off1 - off0) * frac)
-            if frac >= 1.0 and off1 == 0.0:
+            gr = gaits[ramp[2]]
+            gr.tracker.consts = _ramped(gr, _offset(ramp, ctl.stride))
+            if ctl.stride >= ramp[0] + ramp[1] and ramp[4] == 0.0:
                 ramp = None
         # the hand-over, at the switch stride's touchdown (the compiled segment stops there)
         if pending and ctl.stride >= pending[0][0]:
