@@ -57,7 +57,7 @@ SAT_SWEEPS = 200
  _N_APEX, _CONE, _SEEN, _SAT, _SAT_FAIL, _SAT_SWEEPS) = range(15)
 # TrackerState.sf slots
 (_T_LIFTOFF, _T_BLEND, _TAU, _TAU_RATE, _T_TOUCHDOWN, _BLEND_T, _Z_SPEED, _T_APEX,
- _F_T, _F_N, _Y_TOE_LO) = range(11)
+ _F_T, _F_N, _Y_TOE_LO, _REACH) = range(12)
 
 
 class TrackerConsts(NamedTuple):
@@ -79,6 +79,7 @@ class TrackerConsts(NamedTuple):
     push_dir: Array  # (8,): stance output change lengthening the support leg by 1 m
     limits: Array  # (8,): N m or N, MuJoCo actuator order
     h_ref_touchdown: float  # m, reference COM height above the lift-off toe at touchdown
+    reach_min: float  # m, least reach of the swing toe (the steady cycle's; -inf: none)
     g: float  # m/s^2
     stance: float  # s
     stride: float  # s
@@ -115,9 +116,10 @@ class TrackerState(NamedTuple):
     #               support toe's load seen by its sensor in this stance, torque-limit
     #               projections, torque-limit projections that did not converge, the most
     #               sweeps one took
-    sf: Array  # (11,): t lift-off, t blend start (s), tau (s), tau rate, t touchdown (s),
+    sf: Array  # (12,): t lift-off, t blend start (s), tau (s), tau rate, t touchdown (s),
     #            blend duration (s), speed integral (m/s), t apex (s), predicted GRF (N, 2),
-    #            height of the toe that left the ground (m)
+    #            height of the toe that left the ground (m), predicted COM height excess at
+    #            the nominal touchdown (m, the swing toe's reach before its bound)
     correction: Array  # (8,): flight correction of the outputs (ballistic height)
     u: Array  # (N_U,): event inputs of this stride
     x_apex: Array  # (N_X,): event state at the last apex
@@ -135,17 +137,20 @@ class TrackerState(NamedTuple):
     #             per unit output acceleration (rows 0-10, columns 0-7), their offset (row
     #             11), the projected accelerations (row 12), a force scratch (row 13)
     lam: Array  # scratch (N_SAT_CON,): the torque-limit projection's multipliers
+    qp: Array  # scratch (N_SAT_CON, 11): the projection's constraint rows (columns 0-7), their
+    #            bounds (8), scales (9) and weighted squared norms (10)
 
 
 def new_state(support: int, t: float, capacity: int = 256) -> TrackerState:
     """A tracker state in loaded stance on leg ``support`` at time ``t`` with a 'start'
     event."""
     st = TrackerState(
-        si=np.zeros(15, dtype=np.int64), sf=np.zeros(11), correction=np.zeros(8),
+        si=np.zeros(15, dtype=np.int64), sf=np.zeros(12), correction=np.zeros(8),
         u=np.zeros(N_U), x_apex=np.zeros(N_X), blend_e0=np.zeros(8), blend_e1=np.zeros(8),
         reference_mj=np.zeros(8), ev_kind=np.zeros(capacity, dtype=np.int64),
         ev_t=np.zeros(capacity), q=np.zeros(11), qd_free=np.zeros(11), qd_pinned=np.zeros(11),
         work=np.zeros((12, 11)), sat=np.zeros((14, 11)), lam=np.zeros(N_SAT_CON),
+        qp=np.zeros((N_SAT_CON, 11)),
     )
     st.si[_SUPPORT] = support
     st.si[_KEY] = STANCE
@@ -233,7 +238,11 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
     """In flight, from the ballistic COM (its invariants along the flight, so a disturbance
     in flight is seen at once and an undisturbed flight gives the same values every step):
     the swing toe reaches further down by the predicted excess of the COM height at the
-    nominal touchdown over the reference's (the model's prediction, no gain); after the apex
+    nominal touchdown over the reference's (the model's prediction, no gain), but is never
+    drawn up further than in the closed loop's own steady cycle (``reach_min``: a body lower
+    than that meets the floor early on the steady leg; drawn up to keep the nominal landing
+    time, Robot II's leg after a -20 N s stance push landed 4.4 cm lower, falling at 1.26
+    instead of 1.03 m/s, loaded the toe to 4 kN and fell); after the apex
     the event inputs follow the apex state x = [v_x, h + v_y^2 / (2 g)] (the speed integral
     is updated only at the apex itself)."""
     _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)
@@ -244,6 +253,8 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
     left = c.stride - c.stance - (t - st.sf[_T_LIFTOFF])
     if left > 0.0:
         dy = h + vy * left - 0.5 * c.g * left * left - c.h_ref_touchdown
+        st.sf[_REACH] = dy
+        dy = max(dy, c.reach_min)
         for i in range(8):
             st.correction[i] = dy * c.reach_dir[i]
     if st.si[_APEX_DONE] == 1:
@@ -535,20 +546,24 @@ def _limit_project(c: TrackerConsts, st: TrackerState, cmd: Array, perm: IntArra
     within ``SAT_SWEEPS`` (the limits and the cone cannot all be met: then clipping decides)."""
     w = c.cone_weight
     x = st.sat[12, :8]
-    row = st.sat[13, :8]
-    lam = st.lam
+    lam, qp = st.lam, st.qp
     for j in range(8):
         x[j] = cmd[j]
-    for k in range(N_SAT_CON):
+    for k in range(N_SAT_CON):  # the constraints once: they do not change between sweeps
         lam[k] = 0.0
+        row = qp[k, :8]
+        qp[k, 8], qp[k, 9] = _con_row(c, st, k, perm, row)
+        hk = 0.0
+        for j in range(8):
+            hk += row[j] * row[j] * w[j]
+        qp[k, 10] = hk
     for sweep in range(SAT_SWEEPS):
         worst = 0.0
         for k in range(N_SAT_CON):
-            b, scale = _con_row(c, st, k, perm, row)
-            v, hk = -b, 0.0
+            row, b, scale, hk = qp[k, :8], qp[k, 8], qp[k, 9], qp[k, 10]
+            v = -b
             for j in range(8):
                 v += row[j] * x[j]
-                hk += row[j] * row[j] * w[j]
             if hk <= 0.0:
                 continue
             new = max(0.0, lam[k] + v / hk)

@@ -46,7 +46,9 @@ accelerations while the passive coordinates follow physics.
   first ``TrackerGains.ramp_strides`` strides of a run (``kernels.event_inputs``: stepped in
   full at the first landings it halved Robot II's stance at 2 m/s and fell). In flight x is
   updated from the ballistic invariants every step, and the swing toe reaches down by the
-  predicted excess of the COM height at the nominal touchdown.
+  predicted excess of the COM height at the nominal touchdown, drawn up by no more than in
+  the closed loop's own steady cycle (``TrackerGains.reach_min``, measured with the event
+  gains).
 
 How each number is derived and what was measured: docs/design.md, section 5. The whole
 per-step law is one numba kernel (``controllers.kernels.control_k``); ``RunningTracker``
@@ -158,7 +160,8 @@ class RunningTracker:
             place_dir=self._toe_direction(self._leg_length(table.q[-2]), 0.0),
             push_dir=self._push_direction(),
             limits=np.asarray(limits, dtype=float).copy(),
-            h_ref_touchdown=float(c_td[1] - table.q[k_lo, 1]), g=float(model.params.g),
+            h_ref_touchdown=float(c_td[1] - table.q[k_lo, 1]), reach_min=float(g.reach_min),
+            g=float(model.params.g),
             stance=float(table.stance), stride=float(table.stride),
             kp=g.omega**2, kd=2.0 * g.zeta * g.omega, blend_time=float(g.blend_time),
             leg_grad=self._leg_gradient(), fn_ref=self._normal_force_ref(),

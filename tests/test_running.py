@@ -194,6 +194,35 @@ def test_push_is_survived(robot, impulse):
     assert abs(speed - SPEED) <= 0.03 * SPEED
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_backward_stance_push_lands_on_a_full_leg(robot):
+    """-20 N s fore-aft on the torso 20 ms after stride 10's touchdown (a baseline scenario):
+    the flight after it is lower than the steady one. The swing toe reaches down for a body
+    predicted above its steady cycle but is never retracted further than in that cycle
+    (``TrackerGains.reach_min``), so the leg lands early at its steady length rather than
+    late on a shortened one (Robot II, retracted by 4 cm: it landed 4.4 cm lower, falling at
+    1.26 instead of 1.03 m/s, the toe at 4 kN, and fell 4 strides later). No fall; the speed
+    back within 3 % of the gait's over the last 5 of 30 strides; the hips' downward speed
+    at the first landing after the push no more than at the steady landings before it
+    (measured: Robot I 0.92 against 1.03-1.04, Robot II 0.93 against 0.96-0.97 m/s;
+    before the bound 1.36 and 1.21, and Robot II fell)."""
+    from biped_mj.sim.scenario import PushSpec, Scenario
+    from biped_mj.sim.summary import stride_bounds
+
+    push = PushSpec(stride=10, at="touchdown", offset_s=0.02, impulse_Ns=(-20.0, 0.0))
+    ro = simulate(robot, "collocated", strides=30, seed=0, progress=False,
+                  scenario=Scenario(pushes=(push,)))
+    assert not ro.summary["fell"], ro.summary["fall_reason"]
+    a = ro.arrays
+    s0, s1 = stride_bounds(a["stride"])[-5][0], stride_bounds(a["stride"])[-1][1]
+    speed = (a["qpos"][s1, 0] - a["qpos"][s0, 0]) / (a["t"][s1] - a["t"][s0])
+    assert abs(speed - SPEED) <= 0.03 * SPEED
+    t_td = np.array([t for kind, t in ro.summary["events"] if kind == "touchdown"])
+    vz = a["qvel"][np.searchsorted(a["t"], t_td), 1]  # root z (the torso frame, at the hips)
+    steady, after = vz[5:10], vz[10]  # touchdowns 6-10 (the push is 20 ms after the 10th)
+    assert -after <= -steady.min(), (after, steady)
+
+
 def test_same_seed_same_arrays():
     a = simulate("II", "collocated", strides=3, seed=7, progress=False)
     b = simulate("II", "collocated", strides=3, seed=7, progress=False)

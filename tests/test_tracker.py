@@ -94,6 +94,32 @@ def test_event_gains_stabilise_the_apex_map(record_i: dict) -> None:
     assert np.asarray(last["B"])[0, 0] < 0.0
 
 
+def test_reach_bound_is_the_steady_cycles(record_i: dict) -> None:
+    """The swing toe's reach bound is the closed loop's own steady reach (the predicted COM
+    height excess at the nominal touchdown): run with the procedure's gains, the reach at
+    the apexes of strides 15-24 stays within 2 mm of the bound (measured: within 1.0 mm, the
+    cycle's stride-to-stride scatter; the excursion the bound is for, after a -20 N s stance
+    push, is -40 mm), and the bound is a few mm (the reference's touchdown height and the
+    closed loop's differ by the steady cycle's own offset: measured +2.1 mm)."""
+    from controllers.kernels import _REACH
+    from controllers.tracker import RunningTracker
+
+    traj = load_trajectory("collocated", "I")
+    gains = eventgains.gains_from_record("I", traj, record_i)
+    assert gains.reach_min == record_i["reach_min"]
+    assert abs(gains.reach_min) < 0.01
+    loop = ClosedLoop("I", traj, lambda m, t, lim: RunningTracker(m, t, lim, gains))
+    loop.start(None)
+    ctl, reach = loop.ctl, []
+    while ctl.stride < 25:
+        n0 = ctl.apexes
+        while ctl.apexes == n0:
+            assert loop.step() and not loop.fell
+        if ctl.stride >= 15:
+            reach.append(float(ctl.state.sf[_REACH]))
+    assert np.max(np.abs(np.array(reach) - gains.reach_min)) < 2e-3, reach
+
+
 @pytest.mark.parametrize("robot", ["I", "II"])
 @pytest.mark.parametrize("gait", ["collocated", "collocated@1.50", "collocated@4.50"])
 def test_placement_bounds_are_the_cone_and_the_vertical(robot: str, gait: str) -> None:

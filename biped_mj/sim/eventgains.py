@@ -24,7 +24,10 @@ balance", MIT Press 1986):
   at ``U_BOUND_FACTOR`` acceptable excursions.
 - Operating point: first linearised at the first apex of a run from the reference's
   mid-stance; then the closed loop with that K is run to a steady cycle, whose apex state and
-  inputs become ``x_ref`` (height) and ``u_ff``, and the map is linearised again there.
+  inputs become ``x_ref`` (height) and ``u_ff``, and the map is linearised again there. The
+  swing toe's reach in that cycle (the predicted COM height excess at the nominal touchdown,
+  ``controllers.kernels._flight_update``) becomes its lower bound ``reach_min``: the leg is
+  never drawn up further than in the steady cycle.
 
 The result depends only on the gait (and the code): it is cached as JSON in the user cache
 directory (``$BIPED_MJ_CACHE``, else ``$XDG_CACHE_HOME/biped_mj``, else ``~/.cache/biped_mj``)
@@ -51,7 +54,7 @@ from biped_mj import io
 from biped_mj.gait.spec import gait_sha256
 from biped_mj.gait.trajectory import GaitTrajectory
 from controllers.gains import FRICTION_MU, TrackerGains, derive_gains
-from controllers.kernels import N_U, N_X
+from controllers.kernels import _REACH, N_U, N_X
 from controllers.tracker import RunningTracker
 
 Array = NDArray[np.float64]
@@ -271,6 +274,7 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
     u_max = (forward, U_BOUND_FACTOR * u_scale[1])
     u_min = (back, -U_BOUND_FACTOR * u_scale[1])
     record: dict[str, Any] = {"passes": []}
+    reach_min = -math.inf
     # pass 1: at the first apex, no event feedback
     gains = TrackerGains(**{**base.__dict__, "u_min": u_min, "u_max": u_max})
     probe = _Probe(robot, traj, gains, loop_class)
@@ -283,16 +287,19 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
     # pass 2: the closed loop with that gain to its steady cycle, linearised there
     for _ in range(2):
         gains = TrackerGains(**{**base.__dict__, "u_min": u_min, "u_max": u_max, "k_event": _tup(k),
-                                "x_ref": tuple(x_ref), "u_ff": tuple(u_ff)})
+                                "x_ref": tuple(x_ref), "u_ff": tuple(u_ff),
+                                "reach_min": reach_min})
         probe = _Probe(robot, traj, gains, loop_class)
-        xs, us = [], []
+        xs, us, reach = [], [], []
         for _ in range(SETTLE_STRIDES):
             if not probe.to_apex():
                 raise RuntimeError("event gains: the closed loop fell while settling")
             xs.append(probe.loop.ctl.apex_state)
             us.append(probe.loop.ctl.event_inputs)
+            reach.append(float(probe.loop.ctl.state.sf[_REACH]))
         x_op = np.mean(xs[-AVERAGE_STRIDES:], axis=0)
         u_op = np.mean(us[-AVERAGE_STRIDES:], axis=0)
+        reach_min = float(np.mean(reach[-AVERAGE_STRIDES:]))
         # linearise at the steady apex with the inputs held at their steady values
         probe.loop.ctl.state.u[:] = u_op
         a, b, _, _ = linearise(probe)
@@ -301,6 +308,7 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
         record["passes"].append(_pass_record(a, b, k, x_op, u_op))
     record.update(u_scale=list(u_scale), k_event=_tup(k), x_ref=list(map(float, x_ref)),
                   u_ff=list(map(float, u_ff)), u_min=list(u_min), u_max=list(u_max),
+                  reach_min=reach_min,
                   speed_ref_liftoff=speed)
     return record
 
@@ -391,4 +399,5 @@ def gains_from_record(robot: str, traj: GaitTrajectory, rec: dict[str, Any]) -> 
                         model.total_mass * model.params.g, float(rec["speed_ref_liftoff"]))
     return TrackerGains(**{**base.__dict__, "k_event": _tup(np.asarray(rec["k_event"])),
                            "x_ref": tuple(rec["x_ref"]), "u_ff": tuple(rec["u_ff"]),
-                           "u_min": tuple(rec["u_min"]), "u_max": tuple(rec["u_max"])})
+                           "u_min": tuple(rec["u_min"]), "u_max": tuple(rec["u_max"]),
+                           "reach_min": float(rec.get("reach_min", -math.inf))})
