@@ -98,7 +98,7 @@ class TrackerGains:
     ramp_strides: float = FF_RAMP_STRIDES  # strides since the start over which u_ff enters
     reach_min: float = -math.inf  # m, least reach of the swing toe (predicted COM height
     #                                excess at the nominal touchdown; the event-gain procedure
-    #                                sets the steady cycle's; -inf: no bound)
+    #                                sets it from the steady cycle's; -inf: no bound)
 
     def __post_init__(self) -> None:
         if not (self.omega > 0.0 and self.zeta > 0.0 and self.blend_time > 0.0):

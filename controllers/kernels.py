@@ -79,7 +79,7 @@ class TrackerConsts(NamedTuple):
     push_dir: Array  # (8,): stance output change lengthening the support leg by 1 m
     limits: Array  # (8,): N m or N, MuJoCo actuator order
     h_ref_touchdown: float  # m, reference COM height above the lift-off toe at touchdown
-    reach_min: float  # m, least reach of the swing toe (the steady cycle's; -inf: none)
+    reach_min: float  # m, least reach of the swing toe (-inf: none)
     g: float  # m/s^2
     stance: float  # s
     stride: float  # s
@@ -238,11 +238,12 @@ def _flight_update(c: TrackerConsts, st: TrackerState, t: float, q: Array, qd: A
     """In flight, from the ballistic COM (its invariants along the flight, so a disturbance
     in flight is seen at once and an undisturbed flight gives the same values every step):
     the swing toe reaches further down by the predicted excess of the COM height at the
-    nominal touchdown over the reference's (the model's prediction, no gain), but is never
-    drawn up further than in the closed loop's own steady cycle (``reach_min``: a body lower
-    than that meets the floor early on the steady leg; drawn up to keep the nominal landing
-    time, Robot II's leg after a -20 N s stance push landed 4.4 cm lower, falling at 1.26
-    instead of 1.03 m/s, loaded the toe to 4 kN and fell); after the apex
+    nominal touchdown over the reference's (the model's prediction, no gain), but is drawn
+    up no further than an acceptable height excursion below the closed loop's own steady
+    cycle (``reach_min``: a body lower than that meets the floor early, on a longer leg;
+    drawn up to keep the nominal landing time, Robot II's leg after a -20 N s stance push
+    landed 4.4 cm lower, falling at 1.26 instead of 1.03 m/s, loaded the toe to 4 kN and
+    fell); after the apex
     the event inputs follow the apex state x = [v_x, h + v_y^2 / (2 g)] (the speed integral
     is updated only at the apex itself)."""
     _, dy_com, dvx, dvy = point_rel(c.dyn.com_terms, q, qd, True)

@@ -46,9 +46,9 @@ accelerations while the passive coordinates follow physics.
   first ``TrackerGains.ramp_strides`` strides of a run (``kernels.event_inputs``: stepped in
   full at the first landings it halved Robot II's stance at 2 m/s and fell). In flight x is
   updated from the ballistic invariants every step, and the swing toe reaches down by the
-  predicted excess of the COM height at the nominal touchdown, drawn up by no more than in
-  the closed loop's own steady cycle (``TrackerGains.reach_min``, measured with the event
-  gains).
+  predicted excess of the COM height at the nominal touchdown, drawn up by no more than an
+  acceptable height excursion below the closed loop's own steady cycle
+  (``TrackerGains.reach_min``, measured with the event gains).
 
 How each number is derived and what was measured: docs/design.md, section 5. The whole
 per-step law is one numba kernel (``controllers.kernels.control_k``); ``RunningTracker``

@@ -197,15 +197,17 @@ def test_push_is_survived(robot, impulse):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_backward_stance_push_lands_on_a_full_leg(robot):
     """-20 N s fore-aft on the torso 20 ms after stride 10's touchdown (a baseline scenario):
-    the flight after it is lower than the steady one. The swing toe reaches down for a body
-    predicted above its steady cycle but is never retracted further than in that cycle
-    (``TrackerGains.reach_min``), so the leg lands early at its steady length rather than
-    late on a shortened one (Robot II, retracted by 4 cm: it landed 4.4 cm lower, falling at
+    the flight after it is lower than the steady one. The swing toe is drawn up no further
+    than an acceptable height excursion (1 cm) below its steady cycle's reach
+    (``TrackerGains.reach_min``), so the leg lands early on a longer leg rather than on time
+    on one drawn up 4 cm (Robot II, retracted by 4 cm: it landed 4.4 cm lower, falling at
     1.26 instead of 1.03 m/s, the toe at 4 kN, and fell 4 strides later). No fall; the speed
     back within 3 % of the gait's over the last 5 of 30 strides; the hips' downward speed
-    at the first landing after the push no more than at the steady landings before it
-    (measured: Robot I 0.92 against 1.03-1.04, Robot II 0.93 against 0.96-0.97 m/s;
-    before the bound 1.36 and 1.21, and Robot II fell)."""
+    at the first landing after the push no more than that of a fall 1 cm (the bound's
+    excursion) further than the steady landings before it, sqrt(v_steady^2 + 2 g 0.01)
+    (measured: Robot I 1.00 against 1.13, Robot II 0.98 against 1.07 m/s; unbounded 1.36
+    and 1.21, and Robot II fell)."""
+    from biped_mj.sim.eventgains import HEIGHT_TOL_M
     from biped_mj.sim.scenario import PushSpec, Scenario
     from biped_mj.sim.summary import stride_bounds
 
@@ -220,7 +222,8 @@ def test_backward_stance_push_lands_on_a_full_leg(robot):
     t_td = np.array([t for kind, t in ro.summary["events"] if kind == "touchdown"])
     vz = a["qvel"][np.searchsorted(a["t"], t_td), 1]  # root z (the torso frame, at the hips)
     steady, after = vz[5:10], vz[10]  # touchdowns 6-10 (the push is 20 ms after the 10th)
-    assert -after <= -steady.min(), (after, steady)
+    limit = np.sqrt(steady.min() ** 2 + 2.0 * PARAMS.g * HEIGHT_TOL_M)
+    assert -after <= limit, (after, steady)
 
 
 def test_same_seed_same_arrays():

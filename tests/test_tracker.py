@@ -94,20 +94,22 @@ def test_event_gains_stabilise_the_apex_map(record_i: dict) -> None:
     assert np.asarray(last["B"])[0, 0] < 0.0
 
 
-def test_reach_bound_is_the_steady_cycles(record_i: dict) -> None:
-    """The swing toe's reach bound is the closed loop's own steady reach (the predicted COM
-    height excess at the nominal touchdown): run with the procedure's gains, the reach at
-    the apexes of strides 15-24 stays within 2 mm of the bound (measured: within 1.0 mm, the
-    cycle's stride-to-stride scatter; the excursion the bound is for, after a -20 N s stance
-    push, is -40 mm), and the bound is a few mm (the reference's touchdown height and the
-    closed loop's differ by the steady cycle's own offset: measured +2.1 mm)."""
+def test_reach_bound_is_below_the_steady_cycles(record_i: dict) -> None:
+    """The swing toe's reach bound is one acceptable height excursion (1 cm) below the closed
+    loop's own steady reach (the predicted COM height excess at the nominal touchdown): run
+    with the procedure's gains, the reach at the apexes of strides 15-24 stays within 2 mm
+    of bound + 1 cm (measured: within 1.0 mm, the cycle's stride-to-stride scatter), so the
+    steady cycle never meets the bound; the excursion it is for, after a -20 N s stance push,
+    is -40 mm. The steady reach is a few mm (the reference's touchdown height and the closed
+    loop's differ by the steady cycle's own offset: measured +2.1 mm)."""
     from controllers.kernels import _REACH
     from controllers.tracker import RunningTracker
 
     traj = load_trajectory("collocated", "I")
     gains = eventgains.gains_from_record("I", traj, record_i)
     assert gains.reach_min == record_i["reach_min"]
-    assert abs(gains.reach_min) < 0.01
+    steady = gains.reach_min + eventgains.HEIGHT_TOL_M
+    assert abs(steady) < 0.01
     loop = ClosedLoop("I", traj, lambda m, t, lim: RunningTracker(m, t, lim, gains))
     loop.start(None)
     ctl, reach = loop.ctl, []
@@ -117,7 +119,7 @@ def test_reach_bound_is_the_steady_cycles(record_i: dict) -> None:
             assert loop.step() and not loop.fell
         if ctl.stride >= 15:
             reach.append(float(ctl.state.sf[_REACH]))
-    assert np.max(np.abs(np.array(reach) - gains.reach_min)) < 2e-3, reach
+    assert np.max(np.abs(np.array(reach) - steady)) < 2e-3, reach
 
 
 @pytest.mark.parametrize("robot", ["I", "II"])

@@ -26,8 +26,10 @@ balance", MIT Press 1986):
   mid-stance; then the closed loop with that K is run to a steady cycle, whose apex state and
   inputs become ``x_ref`` (height) and ``u_ff``, and the map is linearised again there. The
   swing toe's reach in that cycle (the predicted COM height excess at the nominal touchdown,
-  ``controllers.kernels._flight_update``) becomes its lower bound ``reach_min``: the leg is
-  never drawn up further than in the steady cycle.
+  ``controllers.kernels._flight_update``), less one acceptable height excursion
+  (``HEIGHT_TOL_M``), becomes its lower bound ``reach_min``: the reach follows the height
+  errors the stride controller counts as small, and a body lower than that lands early
+  rather than on a leg drawn up further.
 
 The result depends only on the gait (and the code): it is cached as JSON in the user cache
 directory (``$BIPED_MJ_CACHE``, else ``$XDG_CACHE_HOME/biped_mj``, else ``~/.cache/biped_mj``)
@@ -299,7 +301,7 @@ def compute_event_gains(robot: str, traj: GaitTrajectory, loop_class: LoopClass
             reach.append(float(probe.loop.ctl.state.sf[_REACH]))
         x_op = np.mean(xs[-AVERAGE_STRIDES:], axis=0)
         u_op = np.mean(us[-AVERAGE_STRIDES:], axis=0)
-        reach_min = float(np.mean(reach[-AVERAGE_STRIDES:]))
+        reach_min = float(np.mean(reach[-AVERAGE_STRIDES:])) - HEIGHT_TOL_M
         # linearise at the steady apex with the inputs held at their steady values
         probe.loop.ctl.state.u[:] = u_op
         a, b, _, _ = linearise(probe)
