@@ -101,7 +101,7 @@ def test_reach_bound_is_below_the_steady_cycles(record_i: dict) -> None:
     of bound + 1 cm (measured: within 1.0 mm, the cycle's stride-to-stride scatter), so the
     steady cycle never meets the bound; the excursion it is for, after a -20 N s stance push,
     is -40 mm. The steady reach is a few mm (the reference's touchdown height and the closed
-    loop's differ by the steady cycle's own offset: measured +2.1 mm)."""
+    loop's differ by the steady cycle's own offset: measured +2.2 mm)."""
     from controllers.kernels import _REACH
     from controllers.tracker import RunningTracker
 
